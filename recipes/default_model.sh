@@ -2,7 +2,7 @@
 # One command for the committed default model (models/default.nfdt):
 #   recipes/default_model.sh [BUILD_DIR] [WORK_DIR]
 # synthetic world -> dataset (datagen) -> nfdt train -> models/default.nfdt.
-# Sized for 2 CPU cores in under an hour of training (see recipes/README.md);
+# Sized for 2 CPU cores in under an hour in all (see recipes/README.md);
 # every step resumes, so a killed run continues where it stopped.
 set -eu
 BUILD=${1:-build}
@@ -11,20 +11,25 @@ NFDT="$BUILD/training/nfdt"
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 mkdir -p "$WORK" "$ROOT/models"
 
-[ -d "$WORK/world" ] || "$NFDT" synth --out "$WORK/world" --seed 1
+# The default world's template and its 20 held-out people (seed 1), with 400
+# training people instead of 100: what the network must learn is how a face's
+# shape sets its way of moving, and that needs many faces more than many
+# expressions of each (measured: 160 people x 12 expressions beat 34 x 50).
+[ -d "$WORK/world" ] || "$NFDT" synth --out "$WORK/world" --seed 1 \
+  --subjects 420 --heldout 20 --expressions 36 --sequences 0 --eval-subjects 0
 "$NFDT" datagen --template "$WORK/world/template/rig" --database "$WORK/world/database" \
   --truth "$WORK/world/truth" \
   --out "$WORK/dataset" --threads 2 --quiet
 
 # CPU default model: width 64, 3 blocks, induced attention (m = 64; full
 # attention ran 19x slower at 1k vertices on CPU), random subsets of 384
-# vertices per sample, delta-skip output, 40 epochs of 256 samples (10240
-# samples at ~4 samples/s measured: ~45 min on 2 cores).
+# vertices per sample, delta-skip output, 60 epochs of 1024 samples (61k
+# samples at ~30 samples/s measured: ~35 min on 2 cores).
 "$NFDT" train --dataset "$WORK/dataset" --template-rig "$WORK/world/template/rig" \
   --out "$ROOT/models/default.nfdt" --checkpoint "$WORK/default.ckpt" --resume \
   --log "$ROOT/models/default.csv" --plot "$ROOT/models/default.png" \
   --width 64 --blocks 3 --heads 4 --mlp-ratio 2 --attention induced --inducing 64 --delta-skip \
-  --vertex-subset 384 --batch 8 --epochs 40 --samples-per-epoch 256 \
-  --lr 1e-3 --final-lr 0.05 --warmup 50 --validation-samples 48 \
+  --vertex-subset 384 --batch 8 --epochs 60 --samples-per-epoch 1024 \
+  --lr 1e-3 --final-lr 0.05 --warmup 100 --validation-samples 48 \
   --seed 1 --threads 2 --device cpu \
   --notes "recipes/default_model.sh"

@@ -441,7 +441,7 @@ Identity CreatureIdentity(uint64_t seed) {
 ResponseParams ResponseFromTraits(
     const std::array<double, kNumTraits>& traits) {
   const int n = kNumUnits;
-  const int outputs = 4 * n + 9;
+  const int outputs = 4 * n + 11;
   const MapWeights& m = Weights(outputs);
   Eigen::VectorXd z(kNumTraits);
   for (int k = 0; k < kNumTraits; ++k) {
@@ -458,23 +458,40 @@ ResponseParams ResponseFromTraits(
   r.gamma.resize(n);
   r.extent.resize(n);
   r.twist_deg.resize(n);
+  // Ranges: what a template blend could imitate (a stronger or weaker unit,
+  // its curve, its opening angle) varies modestly; what it cannot (the
+  // direction of motion, the jaw's glide, the extent of a mask) varies more.
   for (int k = 0; k < n; ++k) {
-    r.gain[k] = std::exp(0.65 * std::tanh(1.4 * o(k))) *
-                std::pow(Clamp(t[kFaceWidth] / 140, 0.85, 1.15), 1.5);
-    r.gamma[k] = std::exp(0.5 * std::tanh(1.2 * o(n + k)));
-    r.extent[k] = std::exp(0.35 * std::tanh(1.2 * o(2 * n + k)));
-    r.twist_deg[k] = 45 * std::tanh(1.5 * o(3 * n + k));
+    r.gain[k] = std::exp(0.15 * std::tanh(1.4 * o(k))) *
+                std::pow(Clamp(t[kFaceWidth] / 140, 0.85, 1.15), 0.25);
+    r.gamma[k] = std::exp(0.15 * std::tanh(1.2 * o(n + k)));
+    r.extent[k] = std::exp(0.5 * std::tanh(1.2 * o(2 * n + k)));
+    r.twist_deg[k] = 55 * std::tanh(1.5 * o(3 * n + k));
   }
   const double* e = o.data() + 4 * n;
-  r.jaw_angle_deg = 24 * std::exp(0.6 * std::tanh(1.5 * e[0]));
   // The hinge sits in front of the ear, below the eye line; it moves with
   // face height and depth (and a little with the map).
   r.jaw_hinge =
-      Eigen::Vector3d(0, -4 - (0.27 + 0.06 * std::tanh(e[1])) * t[kFaceHeight],
-                      t[kFaceDepth] * (0.12 + 0.08 * std::tanh(e[2])));
+      Eigen::Vector3d(0, -4 - (0.27 + 0.11 * std::tanh(e[1])) * t[kFaceHeight],
+                      t[kFaceDepth] * (0.12 + 0.2 * std::tanh(e[2])));
+  // People open the mouth by a similar distance, not by a similar angle: the
+  // angle shrinks as the chin sits further from the hinge (chin distance of
+  // the average face: 112 mm), within +-8% from the map.
+  const double chin_distance =
+      std::hypot(-t[kFaceHeight] - r.jaw_hinge.y(),
+                 t[kFaceDepth] - 8 - r.jaw_hinge.z());
+  r.jaw_angle_deg =
+      24 * (112.0 / chin_distance) * std::exp(0.08 * std::tanh(1.5 * e[0]));
+  // 3-18 mm: longer chins and deeper faces glide further; the eminence
+  // is steeper (20-50 deg) for taller faces.
+  r.jaw_glide_mm = 7.5 * std::exp(0.9 * std::tanh(1.5 * e[9] +
+                                                0.8 * z(kChinLength) +
+                                                0.5 * z(kFaceDepth)));
+  r.jaw_glide_deg =
+      35 + 15 * std::tanh(1.2 * e[10] + 0.6 * z(kFaceHeight));
   r.cheek_bulge_mm = (0.6 + 0.38 * t[kCheekFullness]) * std::exp(0.1 * e[3]);
   r.wrinkle_spacing_mm = t[kForeheadHeight] / 4.2;
-  r.wrinkle_depth_mm = 0.55 * std::exp(0.2 * e[4]);
+  r.wrinkle_depth_mm = 1.1 * std::exp(0.25 * e[4]);
   r.lip_roll_mm = 0.32 * t[kLipFullness] * std::exp(0.1 * e[5]);
   r.jaw_band = std::exp(0.5 * std::tanh(1.5 * e[7]));
   // Soft tissue of the chin slides down on opening, more for a long chin.
@@ -500,6 +517,8 @@ ResponseParams ResponseOf(const Identity& identity) {
   }
   r.jaw_angle_deg *= std::exp(s * 0.02 * rng.Normal());
   r.jaw_drag_mm *= std::exp(s * 0.05 * rng.Normal());
+  r.jaw_glide_mm *= std::exp(s * 0.05 * rng.Normal());
+  r.jaw_glide_deg += s * 1.5 * rng.Normal();
   r.jaw_hinge += s * 0.8 * Eigen::Vector3d(0, rng.Normal(), rng.Normal());
   r.cheek_bulge_mm *= std::exp(s * 0.05 * rng.Normal());
   r.lip_roll_mm *= std::exp(s * 0.05 * rng.Normal());
@@ -924,18 +943,23 @@ Positions FaceModel::Evaluate(const Activations& activations) const {
     }
     if (c != 0) p += c * f.displacement;
   }
-  // jawOpen: rotation about the hinge (axis x), weighted by the jaw mask.
+  // jawOpen: rotation about the hinge (axis x), weighted by the jaw mask,
+  // then the glide forward and down along the eminence, late in the opening.
   const double angle = response_.jaw_angle_deg * kPi / 180 * r[kJawOpen];
   if (angle != 0) {
     const Eigen::RowVector3d hinge = response_.jaw_hinge.transpose();
+    const double glide = response_.jaw_glide_mm * std::pow(r[kJawOpen], 1.5);
+    const double slope = response_.jaw_glide_deg * kPi / 180;
+    const double glide_y = -glide * std::sin(slope);
+    const double glide_z = glide * std::cos(slope);
     for (int i = 0; i < p.rows(); ++i) {
       const double w = jaw_weight_(i);
       if (w <= 0) continue;
       const double phi = w * angle;
       const double c = std::cos(phi), s = std::sin(phi);
       const double dy = p(i, 1) - hinge(1), dz = p(i, 2) - hinge(2);
-      p(i, 1) = hinge(1) + dy * c - dz * s;
-      p(i, 2) = hinge(2) + dy * s + dz * c;
+      p(i, 1) = hinge(1) + dy * c - dz * s + w * glide_y;
+      p(i, 2) = hinge(2) + dy * s + dz * c + w * glide_z;
     }
   }
   return p;

@@ -8,10 +8,20 @@
 // What makes the world a fair test of deformation transfer (each measured in
 // tests/synth/face_model_test.cc):
 //  - jawOpen rotates the lower face about an identity-dependent hinge, so the
-//    motion follows an arc (nonlinear in the activation);
+//    motion follows an arc (nonlinear in the activation), and glides it
+//    forward and down by an identity-dependent amount growing as r^2 (the
+//    condyle riding the articular eminence): a direction of motion the
+//    template's own jawOpen does not have, so no blend of template shapes
+//    reproduces another subject's jaw;
 //  - responses are identity-specific: per action unit gain, response curve
-//    a^gamma and mask extent come from the traits through a fixed, seeded,
-//    smooth nonlinear map (ResponseFromTraits); secondary effects follow
+//    a^gamma, mask extent and direction of motion come from the traits
+//    through a fixed, seeded, smooth nonlinear map (ResponseFromTraits).
+//    What a blend of the template's own shapes could imitate (a stronger or
+//    weaker unit, its curve, the opening angle) varies modestly; what it
+//    cannot (directions, the glide, wider masks, wrinkles) varies widely, so
+//    datagen's projection removes most of a subject's identity effect and
+//    delta transfer's error is mostly what a learned transfer can predict
+//    from the neutral. Secondary effects follow
 //    traits: the smile's cheek bulge grows with cheek fullness, brow-raise
 //    wrinkles have a spacing set by forehead height, the pucker rolls the lips
 //    out in proportion to lip fullness;
@@ -100,11 +110,11 @@ using Activations = Eigen::VectorXd;
 
 // Per-identity response of the face to the action units.
 struct ResponseParams {
-  std::vector<double> gain;       // #AU multiplicative gain, about 0.6-1.6
+  std::vector<double> gain;       // #AU multiplicative gain, about 0.8-1.2
   std::vector<double> gamma;      // #AU response exponent: r(a) = a^gamma
-  std::vector<double> extent;     // #AU mask size factor, about 0.8-1.25
-  std::vector<double> twist_deg;  // #AU turn of the in-surface motion, +-35
-  double jaw_angle_deg = 20;      // jawOpen rotation at a = 1
+  std::vector<double> extent;     // #AU mask size factor, about 0.6-1.65
+  std::vector<double> twist_deg;  // #AU turn of the in-surface motion, +-55
+  double jaw_angle_deg = 20;      // jawOpen rotation at a = 1 (about 20-27)
   Eigen::Vector3d jaw_hinge = Eigen::Vector3d::Zero();  // mm, axis along x
   double cheek_bulge_mm = 2;       // smile cheek bulge (grows with fullness)
   double wrinkle_spacing_mm = 14;  // brow-raise wrinkles (forehead height)
@@ -112,6 +122,10 @@ struct ResponseParams {
   double lip_roll_mm = 2;  // pucker lip roll (grows with lip fullness)
   double jaw_band = 1;     // width factor of the jaw mask's transition
   double jaw_drag_mm = 4;  // chin soft tissue sliding on jawOpen
+  // Condylar glide: on wide opening the jaw also slides forward and down
+  // along the articular eminence, growing as r^2; millimetres at a = 1.
+  double jaw_glide_mm = 7;
+  double jaw_glide_deg = 35;  // eminence slope: glide direction below forward
   std::array<double, 3> corrective{1, 1, 1};  // jaw+smile, pucker+jaw,
                                               // blink+squint
 };

@@ -135,11 +135,16 @@ World::World(const WorldOptions& options) : options_(options) {
 
   const int heldout =
       options.heldout < 0 ? options.subjects / 6 : options.heldout;
-  Rng rng = Rng::Stream(seed, 100);
+  // Training and held-out subjects draw from separate streams, so a world
+  // with more training subjects (the default model's recipe) has the same
+  // held-out people as the default world: they are never trained on.
+  Rng train_rng = Rng::Stream(seed, 100);
+  Rng heldout_rng = Rng::Stream(seed, 101);
   for (int s = 0; s < options.subjects; ++s) {
     Subject subject;
     subject.name = Numbered("subject_", s, 3);
     subject.split = s >= options.subjects - heldout ? "heldout" : "train";
+    Rng& rng = subject.split == "heldout" ? heldout_rng : train_rng;
     subject.identity = SampleIdentity(rng.Next());
     Rng srng(rng.Next());
     for (int e = 0; e < options.expressions; ++e) {

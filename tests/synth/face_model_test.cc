@@ -97,6 +97,51 @@ TEST(FaceModelTest, JawOpenFollowsAnArcAboutAnIdentityHinge) {
   EXPECT_GT(hinge_shift, 1.0);
 }
 
+// The glide is what makes one subject's jaw more than a scaled copy of
+// another's: its amount and slope vary with identity, and it turns the
+// direction in which the chin travels, which no weight on the template's
+// jawOpen can do.
+TEST(FaceModelTest, JawGlideTurnsTheChinPathPerIdentity) {
+  const std::vector<SurfaceSample> chin = {{0.5, 0.02, 0}};
+  const FaceModel tmpl(TemplateIdentity(1), chin);
+  const Eigen::RowVector3d dt =
+      (tmpl.Evaluate(Unit("jawOpen")) - tmpl.neutral()).row(0);
+  double glide_lo = 1e9, glide_hi = 0, slope_lo = 1e9, slope_hi = 0;
+  double max_turn = 0;
+  for (uint64_t s = 0; s < 40; ++s) {
+    const Identity id = NoIdiosyncrasy(SampleIdentity(100 + s));
+    const ResponseParams r = ResponseOf(id);
+    glide_lo = std::min(glide_lo, r.jaw_glide_mm);
+    glide_hi = std::max(glide_hi, r.jaw_glide_mm);
+    slope_lo = std::min(slope_lo, r.jaw_glide_deg);
+    slope_hi = std::max(slope_hi, r.jaw_glide_deg);
+    const FaceModel m(id, chin);
+    const Eigen::RowVector3d d =
+        (m.Evaluate(Unit("jawOpen")) - m.neutral()).row(0);
+    const double c = d.dot(dt) / (d.norm() * dt.norm());
+    max_turn = std::max(max_turn, std::acos(std::min(1.0, c)) * 180 / M_PI);
+    // Half-way open, the glide has done 0.5^1.5 of its travel.
+    const FaceModel no_glide(id, [&] {
+      ResponseParams q = r;
+      q.jaw_glide_mm = 0;
+      return q;
+    }(), chin);
+    const double full = (m.Evaluate(Unit("jawOpen")) -
+                         no_glide.Evaluate(Unit("jawOpen"))).row(0).norm();
+    const double half = (m.Evaluate(Unit("jawOpen", 0.5)) -
+                         no_glide.Evaluate(Unit("jawOpen", 0.5))).row(0).norm();
+    EXPECT_NEAR(full, r.jaw_glide_mm, 0.05 * r.jaw_glide_mm);
+    EXPECT_NEAR(half / full, std::pow(0.5, 1.5 * r.gamma[0]), 0.05);
+  }
+  std::printf(
+      "jaw glide %.1f-%.1f mm at slope %.0f-%.0f deg; chin path turned up to "
+      "%.1f deg from the template's\n",
+      glide_lo, glide_hi, slope_lo, slope_hi, max_turn);
+  EXPECT_GT(glide_hi / glide_lo, 2.5);
+  EXPECT_GT(slope_hi - slope_lo, 15);
+  EXPECT_GT(max_turn, 8);
+}
+
 TEST(FaceModelTest, ResponseCurveIsAPowerWithIdentityExponent) {
   // noseSneer has a single power field: |D(a)| = a^gamma |D(1)|.
   const std::vector<SurfaceSample> samples =
