@@ -33,6 +33,12 @@ struct ModelConfig {
   // at zero, so an untrained model equals delta transfer. The paper predicts
   // the displacement directly (false).
   bool delta_skip = false;
+  // With delta_skip: the correction at a vertex is scaled by
+  // 1 - exp(-|T* - T0| / correction_gate_mm), so where the template does not
+  // move the target does not either (an expression is local; without the
+  // gate a trained network adds a little noise on every still vertex).
+  // 0 = no gate.
+  double correction_gate_mm = 0.0;
 
   double displacement_scale_mm = 10.0;
   double position_scale_mm = 100.0;

@@ -133,7 +133,15 @@ torch::Tensor ShapeTransformerImpl::Decode(
   for (const auto& block : *blocks) x = block->as<Block>()->forward(x);
   torch::Tensor displacement = output_mlp->forward(out_norm(x));
   if (config.delta_skip) {
-    displacement = displacement + template_features.narrow(2, 0, 3);
+    torch::Tensor delta = template_features.narrow(2, 0, 3);
+    const double gate_mm = config.correction_gate_mm;
+    if (gate_mm > 0) {
+      // |T* - T0| in mm from the normalised feature.
+      torch::Tensor moved =
+          delta.norm(2, -1, /*keepdim=*/true) * config.displacement_scale_mm;
+      displacement = displacement * (1 - torch::exp(-moved / gate_mm));
+    }
+    displacement = displacement + delta;
   }
   return displacement;
 }

@@ -16,11 +16,12 @@ namespace nfdt {
 namespace {
 
 // A regression guard for the shipped artefact, not the quality target. The
-// model recipes/default_model.sh trains measures 1.28 (static) and 1.37
+// model recipes/default_model.sh trains measures 1.000 (static) and 1.013
 // (sequences) times delta transfer's mean error on this held-out subject, so
 // it does not reach issue 6's 0.7 (models/README.md says why); a broken or
-// mismatched model file lands far above this bound.
-constexpr double kMaxRatioToDelta = 1.5;
+// mismatched model file, or one without its correction gate, lands above
+// this bound.
+constexpr double kMaxRatioToDelta = 1.1;
 
 struct KindErrors {
   std::vector<Eigen::VectorXd> nfdt, delta;

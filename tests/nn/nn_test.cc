@@ -113,8 +113,13 @@ TEST(ModelConfigTest, SerializeParseRoundTripAndValidation) {
   ModelConfig c = TinyConfig("induced");
   c.center_mm[1] = 12.5;
   c.delta_skip = true;
+  c.correction_gate_mm = 0.25;
   ASSERT_OK_AND_ASSIGN(ModelConfig back, ModelConfig::Parse(c.Serialize()));
   EXPECT_EQ(back.Serialize(), c.Serialize());
+  EXPECT_EQ(back.correction_gate_mm, 0.25);
+  // Files written before the gate existed have no such line: no gate.
+  ASSERT_OK_AND_ASSIGN(ModelConfig old, ModelConfig::Parse("width=16\nheads=2\n"));
+  EXPECT_EQ(old.correction_gate_mm, 0);
   EXPECT_EQ(back.AttentionLabel(), "induced(8)");
   c.heads = 3;  // does not divide 16
   EXPECT_THAT(c.Validate(),
@@ -248,6 +253,46 @@ TEST(LearnerTest, TinyModelOverfitsTinyDataset) {
   ASSERT_OK_AND_ASSIGN(double after, learner->MeanErrorMm(batch));
   EXPECT_LT(loss, 0.05 * first_loss);
   EXPECT_LT(after, 0.25 * before);
+}
+
+// With the gate a trained correction vanishes where the template does not
+// move; the same weights without it move still vertices.
+TEST(LearnerTest, CorrectionGateKeepsStillVerticesStill) {
+  const Mesh tmpl = GridPatch(6);
+  LearnerOptions gated;
+  gated.config = TinyConfig();
+  gated.config.delta_skip = true;
+  gated.config.correction_gate_mm = 0.3;
+  gated.threads = 1;
+  ASSERT_OK_AND_ASSIGN(auto learner, Learner::Create(gated));
+  for (int step = 0; step < 20; ++step)
+    ASSERT_OK(
+        learner->Step(MakeBatch(gated.config, tmpl, 2, step), 3e-3).status());
+  // Template at rest, target at rest: any output is the correction alone.
+  Batch still;
+  still.samples = 1;
+  still.vertices = tmpl.num_vertices();
+  const Positions s0 = GridPatch(6, 14).positions;
+  const FeaturesF tf = TemplateFeatures(gated.config, tmpl.positions,
+                                        tmpl.positions);
+  const FeaturesF gf = TargetFeatures(gated.config, s0, tmpl.positions);
+  still.template_features.assign(tf.data(), tf.data() + tf.size());
+  still.target_features.assign(gf.data(), gf.data() + gf.size());
+  still.target_displacement.assign(3 * still.vertices, 0.0f);
+  ASSERT_OK_AND_ASSIGN(double gated_mm, learner->MeanErrorMm(still));
+  LearnerOptions open = gated;
+  open.config.correction_gate_mm = 0;
+  ASSERT_OK_AND_ASSIGN(auto ungated, Learner::Create(open));
+  ASSERT_OK(ungated->SetWeights(learner->Weights()));
+  ASSERT_OK_AND_ASSIGN(double ungated_mm, ungated->MeanErrorMm(still));
+  std::printf("still vertices: %.2g mm with the gate, %.3f mm without\n",
+              gated_mm, ungated_mm);
+  EXPECT_LT(gated_mm, 1e-6);
+  EXPECT_GT(ungated_mm, 1e-3);
+  ModelConfig bad = TinyConfig();
+  bad.correction_gate_mm = 0.3;  // without delta_skip
+  EXPECT_THAT(bad.Validate(), StatusIs(absl::StatusCode::kInvalidArgument,
+                                       HasSubstr("correction_gate_mm")));
 }
 
 TEST(LearnerTest, OptimizerStateRoundTrip) {

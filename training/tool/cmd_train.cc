@@ -53,6 +53,9 @@ int RunTrain(const std::vector<std::string>& args) {
   flags.Bool(
       "delta-skip", &o.model.delta_skip,
       "predict a correction to delta transfer (untrained = delta transfer)");
+  flags.Double("correction-gate", &o.model.correction_gate_mm,
+               "with --delta-skip: scale the correction by 1 - exp(-|T*-T0| / "
+               "this), mm (0: no gate)");
   flags.Double("displacement-scale", &o.model.displacement_scale_mm,
                "input/output displacement unit, mm");
   flags.Double("position-scale", &o.model.position_scale_mm,
