@@ -477,18 +477,16 @@ ResponseParams ResponseFromTraits(
   // People open the mouth by a similar distance, not by a similar angle: the
   // angle shrinks as the chin sits further from the hinge (chin distance of
   // the average face: 112 mm), within +-8% from the map.
-  const double chin_distance =
-      std::hypot(-t[kFaceHeight] - r.jaw_hinge.y(),
-                 t[kFaceDepth] - 8 - r.jaw_hinge.z());
+  const double chin_distance = std::hypot(-t[kFaceHeight] - r.jaw_hinge.y(),
+                                          t[kFaceDepth] - 8 - r.jaw_hinge.z());
   r.jaw_angle_deg =
       24 * (112.0 / chin_distance) * std::exp(0.08 * std::tanh(1.5 * e[0]));
   // 3-18 mm: longer chins and deeper faces glide further; the eminence
   // is steeper (20-50 deg) for taller faces.
-  r.jaw_glide_mm = 7.5 * std::exp(0.9 * std::tanh(1.5 * e[9] +
-                                                0.8 * z(kChinLength) +
-                                                0.5 * z(kFaceDepth)));
-  r.jaw_glide_deg =
-      35 + 15 * std::tanh(1.2 * e[10] + 0.6 * z(kFaceHeight));
+  r.jaw_glide_mm =
+      7.5 * std::exp(0.9 * std::tanh(1.5 * e[9] + 0.8 * z(kChinLength) +
+                                     0.5 * z(kFaceDepth)));
+  r.jaw_glide_deg = 35 + 15 * std::tanh(1.2 * e[10] + 0.6 * z(kFaceHeight));
   r.cheek_bulge_mm = (0.6 + 0.38 * t[kCheekFullness]) * std::exp(0.1 * e[3]);
   r.wrinkle_spacing_mm = t[kForeheadHeight] / 4.2;
   r.wrinkle_depth_mm = 1.1 * std::exp(0.25 * e[4]);

@@ -118,7 +118,8 @@ TEST(ModelConfigTest, SerializeParseRoundTripAndValidation) {
   EXPECT_EQ(back.Serialize(), c.Serialize());
   EXPECT_EQ(back.correction_gate_mm, 0.25);
   // Files written before the gate existed have no such line: no gate.
-  ASSERT_OK_AND_ASSIGN(ModelConfig old, ModelConfig::Parse("width=16\nheads=2\n"));
+  ASSERT_OK_AND_ASSIGN(ModelConfig old,
+                       ModelConfig::Parse("width=16\nheads=2\n"));
   EXPECT_EQ(old.correction_gate_mm, 0);
   EXPECT_EQ(back.AttentionLabel(), "induced(8)");
   c.heads = 3;  // does not divide 16
@@ -273,8 +274,8 @@ TEST(LearnerTest, CorrectionGateKeepsStillVerticesStill) {
   still.samples = 1;
   still.vertices = tmpl.num_vertices();
   const Positions s0 = GridPatch(6, 14).positions;
-  const FeaturesF tf = TemplateFeatures(gated.config, tmpl.positions,
-                                        tmpl.positions);
+  const FeaturesF tf =
+      TemplateFeatures(gated.config, tmpl.positions, tmpl.positions);
   const FeaturesF gf = TargetFeatures(gated.config, s0, tmpl.positions);
   still.template_features.assign(tf.data(), tf.data() + tf.size());
   still.target_features.assign(gf.data(), gf.data() + gf.size());

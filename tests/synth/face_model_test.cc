@@ -121,15 +121,22 @@ TEST(FaceModelTest, JawGlideTurnsTheChinPathPerIdentity) {
     const double c = d.dot(dt) / (d.norm() * dt.norm());
     max_turn = std::max(max_turn, std::acos(std::min(1.0, c)) * 180 / M_PI);
     // Half-way open, the glide has done 0.5^1.5 of its travel.
-    const FaceModel no_glide(id, [&] {
-      ResponseParams q = r;
-      q.jaw_glide_mm = 0;
-      return q;
-    }(), chin);
-    const double full = (m.Evaluate(Unit("jawOpen")) -
-                         no_glide.Evaluate(Unit("jawOpen"))).row(0).norm();
+    const FaceModel no_glide(
+        id,
+        [&] {
+          ResponseParams q = r;
+          q.jaw_glide_mm = 0;
+          return q;
+        }(),
+        chin);
+    const double full =
+        (m.Evaluate(Unit("jawOpen")) - no_glide.Evaluate(Unit("jawOpen")))
+            .row(0)
+            .norm();
     const double half = (m.Evaluate(Unit("jawOpen", 0.5)) -
-                         no_glide.Evaluate(Unit("jawOpen", 0.5))).row(0).norm();
+                         no_glide.Evaluate(Unit("jawOpen", 0.5)))
+                            .row(0)
+                            .norm();
     EXPECT_NEAR(full, r.jaw_glide_mm, 0.05 * r.jaw_glide_mm);
     EXPECT_NEAR(half / full, std::pow(0.5, 1.5 * r.gamma[0]), 0.05);
   }
