@@ -76,6 +76,15 @@ int Run(int argc, char** argv) {
     std::fputs(flags.Usage().c_str(), stdout);
     return s.ok() ? 0 : 2;
   }
+  // The benchmarked model for one attention kind, from the flags.
+  auto config = [&](const std::string& attention) {
+    ModelConfig c;
+    c.width = width;
+    c.blocks = blocks;
+    c.attention = attention;
+    c.inducing = inducing;
+    return c;
+  };
   const double gflops = MeasureMatmulGflops(1024, 10);
   std::printf("fp32 matmul 1024^3: %.1f GFLOP/s (threads %d, device cpu)\n",
               gflops, threads);
@@ -91,11 +100,7 @@ int Run(int argc, char** argv) {
     rig.neutral = Grid(n);
     const int nv = rig.neutral.num_vertices();
     for (const std::string attention : {"full", "induced"}) {
-      ModelConfig c;
-      c.width = width;
-      c.blocks = blocks;
-      c.attention = attention;
-      c.inducing = inducing;
+      ModelConfig c = config(attention);
       c.delta_skip = true;
       LearnerOptions lo;
       lo.config = c;
@@ -154,11 +159,7 @@ int Run(int argc, char** argv) {
   }
   // Training throughput at the recipe's vertex subset size.
   for (const std::string attention : {"full", "induced"}) {
-    ModelConfig c;
-    c.width = width;
-    c.blocks = blocks;
-    c.attention = attention;
-    c.inducing = inducing;
+    const ModelConfig c = config(attention);
     LearnerOptions lo;
     lo.config = c;
     lo.threads = threads;

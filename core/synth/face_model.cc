@@ -481,8 +481,8 @@ ResponseParams ResponseFromTraits(
                                           t[kFaceDepth] - 8 - r.jaw_hinge.z());
   r.jaw_angle_deg =
       24 * (112.0 / chin_distance) * std::exp(0.08 * std::tanh(1.5 * e[0]));
-  // 3-18 mm: longer chins and deeper faces glide further; the eminence
-  // is steeper (20-50 deg) for taller faces.
+  // About 3-17 mm: longer chins and deeper faces glide further; the
+  // eminence is steeper (about 24-43 deg) for taller faces.
   r.jaw_glide_mm =
       7.5 * std::exp(0.9 * std::tanh(1.5 * e[9] + 0.8 * z(kChinLength) +
                                      0.5 * z(kFaceDepth)));

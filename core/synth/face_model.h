@@ -9,7 +9,7 @@
 // tests/synth/face_model_test.cc):
 //  - jawOpen rotates the lower face about an identity-dependent hinge, so the
 //    motion follows an arc (nonlinear in the activation), and glides it
-//    forward and down by an identity-dependent amount growing as r^2 (the
+//    forward and down by an identity-dependent amount growing as r^1.5 (the
 //    condyle riding the articular eminence): a direction of motion the
 //    template's own jawOpen does not have, so no blend of template shapes
 //    reproduces another subject's jaw;
@@ -123,7 +123,7 @@ struct ResponseParams {
   double jaw_band = 1;     // width factor of the jaw mask's transition
   double jaw_drag_mm = 4;  // chin soft tissue sliding on jawOpen
   // Condylar glide: on wide opening the jaw also slides forward and down
-  // along the articular eminence, growing as r^2; millimetres at a = 1.
+  // along the articular eminence, growing as r^1.5; millimetres at a = 1.
   double jaw_glide_mm = 7;
   double jaw_glide_deg = 35;  // eminence slope: glide direction below forward
   std::array<double, 3> corrective{1, 1, 1};  // jaw+smile, pucker+jaw,
