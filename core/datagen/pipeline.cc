@@ -5,10 +5,14 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <mutex>
+#include <sstream>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 #include "core/base/files.h"
 #include "core/base/hash.h"
 #include "core/base/parallel.h"
@@ -32,6 +36,54 @@ long long PointCacheFrames(const std::string& path) {
   int32_t samples = 0;
   std::memcpy(&samples, head + 28, 4);
   return samples > 0 ? samples : 0;
+}
+
+// Each finished shard's comparison with the truth, kept beside the shards in
+// truth.tsv (subject, truth samples, summed |T~ - truth| and |T* - truth| in
+// mm, truth folder), so that a resumed run reports the whole dataset and not
+// only the subjects it wrote.
+struct TruthRow {
+  int samples = 0;
+  double delta_sum_mm = 0;
+  double patch_sum_mm = 0;
+  std::string truth_dir;
+};
+using TruthLedger = std::map<std::string, TruthRow>;
+
+fs::path TruthLedgerPath(const std::string& out_dir) {
+  return fs::path(out_dir) / "truth.tsv";
+}
+
+// A missing file is an empty ledger; malformed lines are skipped (the
+// ledger only feeds the report).
+TruthLedger ReadTruthLedger(const fs::path& path) {
+  TruthLedger ledger;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f = absl::StrSplit(line, '\t');
+    TruthRow row;
+    if (f.size() != 5 || !absl::SimpleAtoi(f[1], &row.samples) ||
+        !absl::SimpleAtod(f[2], &row.delta_sum_mm) ||
+        !absl::SimpleAtod(f[3], &row.patch_sum_mm))
+      continue;
+    row.truth_dir = f[4];
+    ledger[f[0]] = row;
+  }
+  return ledger;
+}
+
+absl::Status WriteTruthLedger(const fs::path& path, const TruthLedger& ledger) {
+  std::string text;
+  for (const auto& [subject, row] : ledger) {
+    if (subject.find_first_of("\t\n") != std::string::npos ||
+        row.truth_dir.find_first_of("\t\n") != std::string::npos)
+      continue;
+    absl::StrAppendFormat(&text, "%s\t%d\t%.17g\t%.17g\t%s\n", subject,
+                          row.samples, row.delta_sum_mm, row.patch_sum_mm,
+                          row.truth_dir);
+  }
+  return WriteFileAtomically(path.string(), text);
 }
 
 absl::Status CheckTopology(const std::string& path, const Mesh& mesh,
@@ -157,6 +209,9 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
       total += PointCacheFrames(p);
     }
   }
+  TruthLedger ledger;
+  if (options.resume)
+    ledger = ReadTruthLedger(TruthLedgerPath(options.out_dir));
   ProgressClock clock;
   std::atomic<long long> done{0};
   std::mutex progress_mutex;
@@ -171,6 +226,17 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
     if (resumed[s]) {
       report.resumed = true;
       ++summary.subjects_resumed;
+      auto known = ledger.find(entry.name);
+      if (!truth_dir.empty() && known != ledger.end() &&
+          known->second.truth_dir == truth_dir && known->second.samples > 0) {
+        const TruthRow& row = known->second;
+        report.truth_samples = row.samples;
+        report.mean_delta_error_mm = row.delta_sum_mm / row.samples;
+        report.mean_patch_error_mm = row.patch_sum_mm / row.samples;
+        summary.truth_samples += row.samples;
+        delta_err_sum += row.delta_sum_mm;
+        patch_err_sum += row.patch_sum_mm;
+      }
       summary.per_subject.push_back(report);
       continue;
     }
@@ -312,6 +378,13 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
       }
     }
     NFDT_RETURN_IF_ERROR(writer.WriteShard(shard));
+    if (s_truth > 0) {
+      ledger[entry.name] = {s_truth, s_delta, s_patch, truth_dir};
+    } else {
+      ledger.erase(entry.name);
+    }
+    NFDT_RETURN_IF_ERROR(
+        WriteTruthLedger(TruthLedgerPath(options.out_dir), ledger));
 
     report.samples = samples;
     if (samples > 0) {

@@ -33,6 +33,8 @@ absl::Status ModelConfig::Validate() const {
   if (!(position_scale_mm > 0)) return bad("position_scale_mm", "must be > 0");
   if (!(correction_gate_mm >= 0) || correction_gate_mm > 1000)
     return bad("correction_gate_mm", "must be in [0, 1000]");
+  if (position_bands < 0 || position_bands > 12)
+    return bad("position_bands", "must be in [0, 12]");
   if (correction_gate_mm > 0 && !delta_skip)
     return bad("correction_gate_mm", "needs delta_skip");
   return absl::OkStatus();
@@ -48,10 +50,12 @@ std::string ModelConfig::Serialize() const {
       "width=%d\nblocks=%d\nheads=%d\nmlp_ratio=%d\nattention=%s\n"
       "inducing=%d\nquery_chunk=%d\ndelta_skip=%d\n"
       "displacement_scale_mm=%.17g\nposition_scale_mm=%.17g\n"
-      "center_mm=%.17g,%.17g,%.17g\ncorrection_gate_mm=%.17g\n",
+      "center_mm=%.17g,%.17g,%.17g\ncorrection_gate_mm=%.17g\n"
+      "position_bands=%d\n",
       width, blocks, heads, mlp_ratio, attention, inducing, query_chunk,
       delta_skip ? 1 : 0, displacement_scale_mm, position_scale_mm,
-      center_mm[0], center_mm[1], center_mm[2], correction_gate_mm);
+      center_mm[0], center_mm[1], center_mm[2], correction_gate_mm,
+      position_bands);
 }
 
 absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
@@ -100,6 +104,8 @@ absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
       s = to_double(value, &c.position_scale_mm);
     else if (key == "correction_gate_mm")  // absent in older files: no gate
       s = to_double(value, &c.correction_gate_mm);
+    else if (key == "position_bands")  // absent in older files: 0
+      s = to_int(&c.position_bands);
     else if (key == "center_mm") {
       std::vector<std::string> xyz = absl::StrSplit(value, ',');
       if (xyz.size() != 3)

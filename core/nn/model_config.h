@@ -39,6 +39,11 @@ struct ModelConfig {
   // gate a trained network adds a little noise on every still vertex).
   // 0 = no gate.
   double correction_gate_mm = 0.0;
+  // Positions enter the encoders with sin/cos(2^k pi p) for k < bands of the
+  // normalised position p (a Fourier encoding: an MLP over raw coordinates
+  // only draws smooth fields; the corrections are local, a few mm wide).
+  // 0 = raw positions only (older files).
+  int position_bands = 0;
 
   double displacement_scale_mm = 10.0;
   double position_scale_mm = 100.0;

@@ -16,8 +16,27 @@ torch::Tensor SplitHeads(const torch::Tensor& x, int64_t heads) {
   return x.view({b, n, heads, d / heads}).transpose(1, 2);
 }
 
-torch::nn::Sequential TokenMlp(int64_t width) {
-  return torch::nn::Sequential(torch::nn::Linear(kFeatureChannels, width),
+// Encoder inputs per vertex: the features plus 6 per position band.
+int64_t EncoderInputs(const ModelConfig& c) {
+  return kFeatureChannels + 6 * c.position_bands;
+}
+
+// [B, N, kFeatureChannels] -> [B, N, EncoderInputs]: appends
+// sin/cos(2^k pi p), k < bands, of the position channels p (3..5).
+torch::Tensor WithPositionBands(const torch::Tensor& features, int bands) {
+  if (bands == 0) return features;
+  torch::Tensor p = features.narrow(2, 3, 3);
+  std::vector<torch::Tensor> parts{features};
+  for (int k = 0; k < bands; ++k) {
+    torch::Tensor a = p * (M_PI * std::ldexp(1.0, k));
+    parts.push_back(torch::sin(a));
+    parts.push_back(torch::cos(a));
+  }
+  return torch::cat(parts, 2);
+}
+
+torch::nn::Sequential TokenMlp(int64_t inputs, int64_t width) {
+  return torch::nn::Sequential(torch::nn::Linear(inputs, width),
                                torch::nn::GELU(),
                                torch::nn::Linear(width, width));
 }
@@ -96,8 +115,8 @@ torch::Tensor BlockImpl::forward(torch::Tensor x) {
 
 ShapeTransformerImpl::ShapeTransformerImpl(const ModelConfig& c) : config(c) {
   const int64_t d = c.width;
-  template_mlp = register_module("template_mlp", TokenMlp(d));
-  target_mlp = register_module("target_mlp", TokenMlp(d));
+  template_mlp = register_module("template_mlp", TokenMlp(EncoderInputs(c), d));
+  target_mlp = register_module("target_mlp", TokenMlp(EncoderInputs(c), d));
   blocks = register_module("blocks", torch::nn::ModuleList());
   for (int i = 0; i < c.blocks; ++i) {
     BlockOptions bo(d, c.heads);
@@ -124,12 +143,15 @@ ShapeTransformerImpl::ShapeTransformerImpl(const ModelConfig& c) : config(c) {
 
 torch::Tensor ShapeTransformerImpl::EncodeTarget(
     const torch::Tensor& target_features) {
-  return target_mlp->forward(target_features);
+  return target_mlp->forward(
+      WithPositionBands(target_features, config.position_bands));
 }
 
 torch::Tensor ShapeTransformerImpl::Decode(
     const torch::Tensor& template_features, const torch::Tensor& target_code) {
-  torch::Tensor x = template_mlp->forward(template_features) + target_code;
+  torch::Tensor x = template_mlp->forward(WithPositionBands(
+                        template_features, config.position_bands)) +
+                    target_code;
   for (const auto& block : *blocks) x = block->as<Block>()->forward(x);
   torch::Tensor displacement = output_mlp->forward(out_norm(x));
   if (config.delta_skip) {
@@ -148,7 +170,7 @@ torch::Tensor ShapeTransformerImpl::Decode(
 
 double ForwardFlops(const ModelConfig& c, int64_t n) {
   const double d = c.width, nn = static_cast<double>(n);
-  const double encoders = 2 * 2 * (kFeatureChannels * d + d * d);
+  const double encoders = 2 * 2 * (EncoderInputs(c) * d + d * d);
   const double projections = 4 * d * d;
   const double mlp = 2 * d * d * c.mlp_ratio;
   double per_block = 2 * nn * (projections + mlp);

@@ -89,6 +89,11 @@ TEST(PipelineTest, WritesAReadableDatasetReportsTruthAndResumes) {
   EXPECT_EQ(again.subjects_resumed, 1);
   EXPECT_EQ(again.samples, 3);
   EXPECT_EQ(again.samples_total, 6);
+  // The report still covers the whole dataset: the kept shard's truth
+  // comparison comes from the run that wrote it.
+  EXPECT_EQ(again.truth_samples, 6);
+  EXPECT_NEAR(again.mean_delta_error_mm, s.mean_delta_error_mm, 1e-9);
+  EXPECT_NEAR(again.mean_patch_error_mm, s.mean_patch_error_mm, 1e-9);
   ASSERT_OK_AND_ASSIGN(DatasetReader reread, DatasetReader::Open(o.out_dir));
   EXPECT_EQ(reread.dataset_hash(), reader.dataset_hash());
   fs::remove_all(world);

@@ -114,13 +114,20 @@ TEST(ModelConfigTest, SerializeParseRoundTripAndValidation) {
   c.center_mm[1] = 12.5;
   c.delta_skip = true;
   c.correction_gate_mm = 0.25;
+  c.position_bands = 5;
   ASSERT_OK_AND_ASSIGN(ModelConfig back, ModelConfig::Parse(c.Serialize()));
   EXPECT_EQ(back.Serialize(), c.Serialize());
   EXPECT_EQ(back.correction_gate_mm, 0.25);
-  // Files written before the gate existed have no such line: no gate.
+  EXPECT_EQ(back.position_bands, 5);
+  // Files written before the gate and the bands existed have no such lines:
+  // no gate, raw positions.
   ASSERT_OK_AND_ASSIGN(ModelConfig old,
                        ModelConfig::Parse("width=16\nheads=2\n"));
   EXPECT_EQ(old.correction_gate_mm, 0);
+  EXPECT_EQ(old.position_bands, 0);
+  EXPECT_THAT(ModelConfig::Parse("width=16\nheads=2\nposition_bands=13\n"),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("position_bands")));
   EXPECT_EQ(back.AttentionLabel(), "induced(8)");
   c.heads = 3;  // does not divide 16
   EXPECT_THAT(c.Validate(),
@@ -237,12 +244,16 @@ TEST(LearnerTest, TrainingIsDeterministicForASeed) {
   EXPECT_NE(a[0].values, c[0].values);
 }
 
-TEST(LearnerTest, TinyModelOverfitsTinyDataset) {
+class TinyFitTest : public ::testing::TestWithParam<int> {};
+
+// With raw positions and with Fourier position bands.
+TEST_P(TinyFitTest, TinyModelOverfitsTinyDataset) {
   const Mesh tmpl = GridPatch(6);
   LearnerOptions lo;
   lo.config = TinyConfig();
   lo.config.width = 32;
   lo.config.heads = 4;
+  lo.config.position_bands = GetParam();
   ASSERT_OK_AND_ASSIGN(auto learner, Learner::Create(lo));
   const Batch batch = MakeBatch(lo.config, tmpl, 4, 11);
   ASSERT_OK_AND_ASSIGN(double before, learner->MeanErrorMm(batch));
@@ -254,6 +265,23 @@ TEST(LearnerTest, TinyModelOverfitsTinyDataset) {
   ASSERT_OK_AND_ASSIGN(double after, learner->MeanErrorMm(batch));
   EXPECT_LT(loss, 0.05 * first_loss);
   EXPECT_LT(after, 0.25 * before);
+}
+INSTANTIATE_TEST_SUITE_P(Bands, TinyFitTest, ::testing::Values(0, 4));
+
+// Banded encoders take 6 more inputs per band; weights of another band count
+// are refused by shape, not silently misread.
+TEST(LearnerTest, PositionBandsWidenTheEncodersInputs) {
+  LearnerOptions raw;
+  raw.config = TinyConfig();
+  raw.threads = 1;
+  LearnerOptions banded = raw;
+  banded.config.position_bands = 3;
+  ASSERT_OK_AND_ASSIGN(auto a, Learner::Create(raw));
+  ASSERT_OK_AND_ASSIGN(auto b, Learner::Create(banded));
+  EXPECT_EQ(b->num_parameters() - a->num_parameters(),
+            2 * 18 * raw.config.width);
+  EXPECT_FALSE(b->SetWeights(a->Weights()).ok());
+  EXPECT_GT(ForwardFlops(banded.config, 1000), ForwardFlops(raw.config, 1000));
 }
 
 // With the gate a trained correction vanishes where the template does not

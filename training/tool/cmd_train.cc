@@ -53,6 +53,9 @@ int RunTrain(const std::vector<std::string>& args) {
   flags.Bool(
       "delta-skip", &o.model.delta_skip,
       "predict a correction to delta transfer (untrained = delta transfer)");
+  flags.Int("position-bands", &o.model.position_bands,
+            "Fourier bands of the positions fed to the encoders (0: raw "
+            "positions)");
   flags.Double("correction-gate", &o.model.correction_gate_mm,
                "with --delta-skip: scale the correction by 1 - exp(-|T*-T0| / "
                "this), mm (0: no gate)");

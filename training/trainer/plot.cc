@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdlib>
 
+#include "absl/strings/str_format.h"
+
 namespace nfdt::trainer {
 namespace {
 
@@ -30,14 +32,78 @@ void Line(ImageRgb& img, int x0, int y0, int x1, int y1,
   }
 }
 
+// 5x7 glyphs, one 5-bit row per entry, most significant bit leftmost.
+struct Glyph {
+  char c;
+  uint8_t rows[7];
+};
+constexpr Glyph kFont[] = {
+    {'0', {14, 17, 19, 21, 25, 17, 14}}, {'1', {4, 12, 4, 4, 4, 4, 14}},
+    {'2', {14, 17, 1, 2, 4, 8, 31}},     {'3', {31, 2, 4, 2, 1, 17, 14}},
+    {'4', {2, 6, 10, 18, 31, 2, 2}},     {'5', {31, 16, 30, 1, 1, 17, 14}},
+    {'6', {6, 8, 16, 30, 17, 17, 14}},   {'7', {31, 1, 2, 4, 8, 8, 8}},
+    {'8', {14, 17, 17, 14, 17, 17, 14}}, {'9', {14, 17, 17, 15, 1, 2, 12}},
+    {'.', {0, 0, 0, 0, 0, 12, 12}},      {'-', {0, 0, 0, 31, 0, 0, 0}},
+    {'(', {2, 4, 8, 8, 8, 4, 2}},        {')', {8, 4, 2, 2, 2, 4, 8}},
+    {'/', {1, 2, 2, 4, 8, 8, 16}},       {':', {0, 12, 12, 0, 12, 12, 0}},
+    {'A', {14, 17, 17, 31, 17, 17, 17}}, {'B', {30, 17, 17, 30, 17, 17, 30}},
+    {'C', {14, 17, 16, 16, 16, 17, 14}}, {'D', {30, 17, 17, 17, 17, 17, 30}},
+    {'E', {31, 16, 16, 30, 16, 16, 31}}, {'F', {31, 16, 16, 30, 16, 16, 16}},
+    {'G', {14, 17, 16, 23, 17, 17, 15}}, {'H', {17, 17, 17, 31, 17, 17, 17}},
+    {'I', {14, 4, 4, 4, 4, 4, 14}},      {'J', {7, 2, 2, 2, 2, 18, 12}},
+    {'K', {17, 18, 20, 24, 20, 18, 17}}, {'L', {16, 16, 16, 16, 16, 16, 31}},
+    {'M', {17, 27, 21, 21, 17, 17, 17}}, {'N', {17, 17, 25, 21, 19, 17, 17}},
+    {'O', {14, 17, 17, 17, 17, 17, 14}}, {'P', {30, 17, 17, 30, 16, 16, 16}},
+    {'Q', {14, 17, 17, 17, 21, 18, 13}}, {'R', {30, 17, 17, 30, 20, 18, 17}},
+    {'S', {15, 16, 16, 14, 1, 1, 30}},   {'T', {31, 4, 4, 4, 4, 4, 4}},
+    {'U', {17, 17, 17, 17, 17, 17, 14}}, {'V', {17, 17, 17, 17, 17, 10, 4}},
+    {'W', {17, 17, 17, 21, 21, 21, 10}}, {'X', {17, 17, 10, 4, 10, 17, 17}},
+    {'Y', {17, 17, 10, 4, 4, 4, 4}},     {'Z', {31, 1, 2, 4, 8, 16, 31}},
+};
+
+const Glyph* FindGlyph(char c) {
+  if (c >= 'a' && c <= 'z') c = static_cast<char>(c - 'a' + 'A');
+  for (const Glyph& g : kFont)
+    if (g.c == c) return &g;
+  return nullptr;
+}
+
+// Draws `text` with its top-left corner at (x, y), each font pixel a
+// scale x scale square.
+void Text(ImageRgb& img, int x, int y, const std::string& text, int scale,
+          const std::array<uint8_t, 3>& color) {
+  for (char c : text) {
+    if (const Glyph* g = FindGlyph(c)) {
+      for (int r = 0; r < 7; ++r)
+        for (int col = 0; col < 5; ++col)
+          if (g->rows[r] & (16 >> col))
+            for (int dy = 0; dy < scale; ++dy)
+              for (int dx = 0; dx < scale; ++dx)
+                Set(img, x + col * scale + dx, y + r * scale + dy, color);
+    }
+    x += 6 * scale;
+  }
+}
+
+// A tick value with as few digits as the axis range needs.
+std::string TickLabel(double v, double range) {
+  const int decimals = range >= 50 ? 0 : range >= 5 ? 1 : range >= 0.5 ? 2 : 3;
+  return absl::StrFormat("%.*f", decimals, v);
+}
+
 }  // namespace
 
-ImageRgb PlotCurves(const std::vector<Curve>& curves, int width, int height) {
+int TextWidth(const std::string& text, int scale) {
+  return text.empty() ? 0 : (6 * static_cast<int>(text.size()) - 1) * scale;
+}
+
+ImageRgb PlotCurves(const std::vector<Curve>& curves, const PlotLabels& labels,
+                    int width, int height) {
   ImageRgb img;
   img.width = width;
   img.height = height;
   img.pixels.assign(static_cast<size_t>(width) * height * 3, 255);
-  const int left = 40, right = width - 20, top = 20, bottom = height - 30;
+  const int left = 70, right = width - 20, top = 36, bottom = height - 50;
   double x_min = INFINITY, x_max = -INFINITY, y_max = 0;
   for (const Curve& c : curves)
     for (size_t i = 0; i < c.x.size(); ++i) {
@@ -76,6 +142,30 @@ ImageRgb PlotCurves(const std::vector<Curve>& curves, int width, int height) {
         Set(img, x + d, y, c.color), Set(img, x, y + d, c.color);
       lx = x, ly = y, have = true;
     }
+  }
+  // Tick values at every fifth grid line, axis titles, legend.
+  const std::array<uint8_t, 3> ink{60, 60, 60};
+  const int scale = 2;
+  for (int k = 0; k <= 10; k += 5) {
+    const std::string yl = TickLabel(y_max * k / 10, y_max);
+    const int y = bottom - (bottom - top) * k / 10;
+    Text(img, left - 8 - TextWidth(yl, scale), y - 7, yl, scale, ink);
+    const std::string xl =
+        TickLabel(x_min + (x_max - x_min) * k / 10, x_max - x_min);
+    const int x = left + (right - left) * k / 10;
+    Text(img, x - TextWidth(xl, scale) / 2, bottom + 8, xl, scale, ink);
+  }
+  Text(img, (left + right - TextWidth(labels.x, scale)) / 2, bottom + 30,
+       labels.x, scale, axis);
+  Text(img, 8, top - 26, labels.y, scale, axis);
+  int legend_x = right;
+  for (auto c = curves.rbegin(); c != curves.rend(); ++c) {
+    if (c->label.empty()) continue;
+    legend_x -= TextWidth(c->label, scale) + 44;
+    for (int dy = 0; dy < 10; ++dy)
+      Line(img, legend_x, top - 24 + dy, legend_x + 14, top - 24 + dy,
+           c->color);
+    Text(img, legend_x + 20, top - 26, c->label, scale, c->color);
   }
   return img;
 }

@@ -195,8 +195,10 @@ absl::Status WriteLogAndPlot(const TrainerOptions& o,
       o.plot_png_path.empty() ? o.output_path + ".png" : o.plot_png_path;
   NFDT_RETURN_IF_ERROR(WriteFileAtomically(csv, HistoryCsv(history)));
   Curve train, validation;
-  train.color = {40, 90, 200};       // blue: training RMS error, mm
-  validation.color = {210, 50, 40};  // red: validation mean error, mm
+  train.color = {40, 90, 200};
+  train.label = "train rms";
+  validation.color = {210, 50, 40};
+  validation.label = "validation mean";
   for (const EpochRecord& r : history) {
     if (r.epoch > 0) {
       train.x.push_back(r.epoch);
@@ -205,7 +207,7 @@ absl::Status WriteLogAndPlot(const TrainerOptions& o,
     validation.x.push_back(r.epoch);
     validation.y.push_back(r.validation_error_mm);
   }
-  return WritePng(png, PlotCurves({train, validation}));
+  return WritePng(png, PlotCurves({train, validation}, {"epoch", "mm"}));
 }
 
 }  // namespace
