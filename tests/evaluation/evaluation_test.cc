@@ -1,8 +1,11 @@
 #include "training/evaluation/evaluation.h"
 
+#include <unistd.h>
+
 #include <filesystem>
 
 #include "core/base/files.h"
+#include "core/datagen/dataset.h"
 #include "core/io/eval_set.h"
 #include "core/io/mesh_io.h"
 #include "tests/geometry/test_meshes.h"
@@ -166,6 +169,67 @@ TEST(EvaluationTest, MaxSubjectsKeepsTheFirstSubjectsAndTheCreature) {
             (std::vector<std::string>{"subject_a_case", "creature_case"}));
   options.max_subjects = -2;
   EXPECT_FALSE(EvaluateEvalSet(set.folder, {DeltaMethod()}, options).ok());
+}
+
+}  // namespace
+}  // namespace nfdt
+
+namespace nfdt {
+namespace {
+
+// A dataset whose pairs have a known delta-transfer error: T* = T0 + D and
+// S_P = S0 + D + 0.5 mm along x, so delta transfer is off by exactly 0.5 mm
+// at every vertex; a training subject must not enter the table.
+TEST(EvaluationTest, DatasetPairsAreTheHeldOutSubjectsSamplesByKind) {
+  const Mesh tmpl = BumpyGrid(9);
+  const std::string dir = (std::filesystem::temp_directory_path() /
+                           ("nfdt_eval_pairs_" + std::to_string(::getpid())))
+                              .string();
+  std::filesystem::remove_all(dir);
+  DatasetWriter writer;
+  ASSERT_OK(writer.Open(dir, tmpl));
+  for (int s = 0; s < 3; ++s) {
+    ShardData shard;
+    shard.subject = "subject" + std::to_string(s);
+    shard.split = s == 0 ? "train" : "heldout";
+    shard.subject_neutral = tmpl;
+    shard.subject_neutral.positions.col(2) *= 1.0 + 0.1 * s;
+    const char* names[] = {"expressions/a", "expressions/b",
+                           "sequences/talk#0000", "sequences/talk#0001",
+                           "sequences/talk#0002"};
+    for (int e = 0; e < 5; ++e) {
+      const Positions d =
+          RaiseBump(tmpl.positions, 50, 50, 30, 1.0 + e) - tmpl.positions;
+      ShardSample sample;
+      sample.name = names[e];
+      sample.template_expression = tmpl.positions + d;
+      sample.subject_expression = shard.subject_neutral.positions + d;
+      sample.subject_expression.col(0).array() += 0.5;
+      shard.samples.push_back(sample);
+    }
+    ASSERT_OK(writer.WriteShard(shard));
+  }
+  ASSERT_OK(writer.Finish());
+
+  EvalOptions options;
+  ASSERT_OK_AND_ASSIGN(EvalReport report,
+                       EvaluateDatasetPairs(dir, {DeltaMethod()}, options));
+  ASSERT_EQ(report.rows.size(), 2u);
+  EXPECT_EQ(report.rows[0].kind, "pairs-static");
+  EXPECT_EQ(report.rows[0].cases, 2);
+  EXPECT_EQ(report.rows[0].stats.frames, 4);
+  EXPECT_EQ(report.rows[1].kind, "pairs-sequence");
+  EXPECT_EQ(report.rows[1].stats.frames, 6);
+  for (const TableRow& row : report.rows)
+    EXPECT_NEAR(row.stats.mean_mm, 0.5, 1e-5) << row.kind;
+
+  options.max_subjects = 1;
+  ASSERT_OK_AND_ASSIGN(report,
+                       EvaluateDatasetPairs(dir, {DeltaMethod()}, options));
+  EXPECT_EQ(report.rows[0].cases, 1);
+  EXPECT_THAT(EvaluateDatasetPairs(dir + "/missing", {DeltaMethod()}, {}),
+              ::nfdt::testing::StatusIs(absl::StatusCode::kNotFound));
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

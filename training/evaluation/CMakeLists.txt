@@ -5,6 +5,6 @@
 find_package(nlohmann_json 3 REQUIRED)
 add_library(nfdt_evaluation evaluation.cc comparison.cc)
 target_link_libraries(nfdt_evaluation
-  PUBLIC nfdt_geometry nfdt_io nfdt_render nfdt_base absl::status
+  PUBLIC nfdt_datagen nfdt_geometry nfdt_io nfdt_render nfdt_base absl::status
          absl::statusor
   PRIVATE nlohmann_json::nlohmann_json absl::strings absl::str_format)

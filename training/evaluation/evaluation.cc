@@ -9,6 +9,7 @@
 #include "absl/strings/str_format.h"
 #include "core/base/files.h"
 #include "core/base/status_macros.h"
+#include "core/datagen/dataset.h"
 #include "core/geometry/correspondence.h"
 #include "core/geometry/deformation_transfer.h"
 #include "core/geometry/delta_transfer.h"
@@ -67,14 +68,16 @@ absl::Status EvalOptions::Validate() const {
 
 namespace {
 
-const char* const kKindOrder[] = {"static", "sequence", "interpolation",
-                                  "irregular", "creature"};
+const char* const kKindOrder[] = {"static",        "sequence", "interpolation",
+                                  "irregular",     "creature", "pairs-static",
+                                  "pairs-sequence"};
+constexpr int kKinds = sizeof(kKindOrder) / sizeof(kKindOrder[0]);
 
 int KindRank(const std::string& kind) {
-  for (int i = 0; i < 5; ++i) {
+  for (int i = 0; i < kKinds; ++i) {
     if (kind == kKindOrder[i]) return i;
   }
-  return 5;
+  return kKinds;
 }
 
 std::string Fmt(double v) { return absl::StrFormat("%.3f", v); }
@@ -290,6 +293,69 @@ absl::StatusOr<EvalReport> EvaluateEvalSet(const std::string& eval_dir,
     NFDT_RETURN_IF_ERROR(evaluator.Run(c, data));
   }
   return evaluator.Finish(eval_dir);
+}
+
+absl::StatusOr<EvalReport> EvaluateDatasetPairs(
+    const std::string& dataset_dir, const std::vector<Method>& methods,
+    const EvalOptions& options) {
+  NFDT_RETURN_IF_ERROR(options.Validate());
+  if (methods.empty()) return absl::InvalidArgumentError("eval: no method");
+  NFDT_ASSIGN_OR_RETURN(DatasetReader reader, DatasetReader::Open(dataset_dir));
+  std::vector<int> shards;
+  for (int s = 0; s < reader.num_shards(); ++s) {
+    if (reader.shards()[s].split != "heldout") continue;
+    if (options.max_subjects >= 0 &&
+        static_cast<int>(shards.size()) >= options.max_subjects)
+      break;
+    shards.push_back(s);
+  }
+  if (shards.empty())
+    return absl::FailedPreconditionError(
+        absl::StrCat(dataset_dir, ": no held-out subject to evaluate"));
+  const Mesh& tmpl = reader.template_neutral();
+  // Cases: one per held-out subject and sample kind present.
+  auto is_sequence = [](const std::string& name) {
+    return name.rfind("sequences/", 0) == 0;
+  };
+  int total_cases = 0;
+  for (int s : shards) {
+    const std::vector<std::string>& names = reader.shards()[s].sample_names;
+    const long long seq =
+        std::count_if(names.begin(), names.end(), is_sequence);
+    total_cases += (seq > 0) + (seq < static_cast<long long>(names.size()));
+  }
+  Evaluator evaluator(tmpl, methods, options, total_cases);
+  for (int s : shards) {
+    const ShardInfo& info = reader.shards()[s];
+    if (info.subject_vertices != tmpl.num_vertices())
+      return absl::FailedPreconditionError(
+          absl::StrCat(dataset_dir, "/", info.file,
+                       ": subject topology differs from the "
+                       "template's (pairs need the database topology)"));
+    NFDT_ASSIGN_OR_RETURN(std::vector<DatasetSample> samples,
+                          reader.LoadShard(s));
+    if (samples.empty()) continue;
+    // Static expressions and sequence frames as separate cases and kinds.
+    for (const bool sequence : {false, true}) {
+      EvalCase c;
+      c.name = absl::StrCat(info.subject, sequence ? "_pairs_seq" : "_pairs");
+      c.kind = sequence ? "pairs-sequence" : "pairs-static";
+      c.subject = info.subject;
+      c.folder = absl::StrCat(dataset_dir, "/", info.file);
+      EvalCaseData data;
+      data.target_neutral = tmpl;
+      data.target_neutral.positions = samples[0].subject_neutral.cast<double>();
+      for (const DatasetSample& sample : samples) {
+        if (is_sequence(sample.name) != sequence) continue;
+        data.template_frames.push_back(
+            sample.template_expression.cast<double>());
+        data.ground_truth.push_back(sample.subject_expression.cast<double>());
+      }
+      if (!data.template_frames.empty())
+        NFDT_RETURN_IF_ERROR(evaluator.Run(c, data));
+    }
+  }
+  return evaluator.Finish(dataset_dir);
 }
 
 std::string EvalReport::Markdown() const {

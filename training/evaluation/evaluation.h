@@ -102,6 +102,18 @@ absl::StatusOr<EvalReport> EvaluateEvalSet(const std::string& eval_dir,
                                            const std::vector<Method>& methods,
                                            const EvalOptions& options);
 
+// The paper's protocol on a dataset made by `nfdt datagen`: each held-out
+// subject's static samples form one case of kind "pairs-static" and its
+// sequence frames one of kind "pairs-sequence" (template frames T*, target
+// neutral S0, ground truth the captured expressions S_P with rigid motion
+// removed). Unlike the eval set, whose template frames are the template's own
+// performance, T* carries the part of the subject's motion the template's
+// blendshapes can imitate, so this measures what training optimises.
+// max_subjects keeps the first N held-out subjects.
+absl::StatusOr<EvalReport> EvaluateDatasetPairs(
+    const std::string& dataset_dir, const std::vector<Method>& methods,
+    const EvalOptions& options);
+
 // Writes eval.md and eval.json into out_dir (created), atomically.
 absl::Status WriteReport(const EvalReport& report, const std::string& out_dir);
 

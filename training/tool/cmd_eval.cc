@@ -107,6 +107,10 @@ int RunEval(const std::vector<std::string>& args) {
   int subjects = -1;
   flags.String("world", &world, "synthetic world folder (its eval/ is used)");
   flags.String("eval", &eval_dir, "evaluation set folder (overrides --world)");
+  std::string dataset;
+  flags.String("dataset", &dataset,
+               "instead: the held-out subjects' pairs of a datagen dataset "
+               "(the paper's protocol: T* in, captured S_P as truth)");
   flags.String("method", &method, "delta | dt | nfdt | all");
   flags.String("out", &out, "folder for eval.md and eval.json");
   flags.String("render", &render_dir,
@@ -172,6 +176,8 @@ int RunEval(const std::vector<std::string>& args) {
     if (!truth.ok()) return Fail(truth.status());
     c.data.ground_truth = *std::move(truth);
     report = EvaluateCases(tmpl, {c}, *methods, options);
+  } else if (!dataset.empty()) {
+    report = EvaluateDatasetPairs(dataset, *methods, options);
   } else {
     if (eval_dir.empty()) eval_dir = world + "/eval";
     report = EvaluateEvalSet(eval_dir, *methods, options);
