@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <map>
 
+#include "core/datagen/patch_model.h"
+#include "core/datagen/projection.h"
 #include "core/geometry/delta_transfer.h"
 #include "core/geometry/metrics.h"
 #include "core/nn/engine.h"
@@ -74,6 +76,69 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
                 n.mean_mm / d.mean_mm);
     EXPECT_LT(n.mean_mm, kMaxRatioToDelta * d.mean_mm) << kind;
   }
+}
+
+// The paper's protocol (`nfdt eval --dataset`): held-out subjects' database
+// expressions through datagen's projection give the template frames T*; the
+// truth is the captured expression. On all 20 held-out subjects the model
+// measures 0.68x delta transfer's mean error there (models/README.md); the
+// ratio varies per subject (0.37-1.12), so this pools the first 6 (0.72 by
+// `nfdt eval --dataset`).
+constexpr double kMaxPairsRatioToDelta = 0.8;
+constexpr int kPairsSubjects = 6;
+
+TEST(DefaultModelTest, BeatsDeltaTransferOnHeldOutDatagenPairs) {
+  const std::string path =
+      std::string(NFDT_SOURCE_DIR) + "/models/default.nfdt";
+  ASSERT_TRUE(std::filesystem::exists(path)) << path << " is missing";
+  EngineOptions engine_options;
+  engine_options.threads = 0;
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine,
+                       Engine::Load(path, engine_options));
+  const synth::World world{synth::WorldOptions()};
+  const Rig rig = world.TemplateRig();
+  ASSERT_OK_AND_ASSIGN(PatchModel patches,
+                       PatchModel::Build(rig, PatchOptions()));
+  ASSERT_OK_AND_ASSIGN(PatchProjector projector,
+                       PatchProjector::Create(&patches, ProjectionOptions()));
+  std::vector<Eigen::VectorXd> e_nfdt, e_delta;
+  int subjects = 0;
+  for (int s = 0; s < static_cast<int>(world.subjects().size()) &&
+                  subjects < kPairsSubjects;
+       ++s) {
+    if (world.subjects()[s].split != "heldout") continue;
+    ++subjects;
+    const synth::SubjectData data = world.GenerateSubject(s);
+    std::vector<Positions> t_star, captured;
+    for (const Positions& expression : data.expressions) {
+      ASSERT_OK_AND_ASSIGN(
+          ProjectionResult r,
+          projector.Project(data.neutral.positions, expression));
+      t_star.push_back(r.template_expression);
+      captured.push_back(r.subject_expression);
+    }
+    ASSERT_OK_AND_ASSIGN(std::string id, engine->RegisterTarget(data.neutral));
+    ASSERT_OK_AND_ASSIGN(std::vector<Positions> d,
+                         engine->Transfer(id, t_star));
+    std::vector<Positions> predicted;
+    for (const Positions& x : d)
+      predicted.push_back(data.neutral.positions + x);
+    ASSERT_OK_AND_ASSIGN(
+        std::vector<Positions> delta,
+        DeltaTransfer(rig.neutral.positions, t_star, data.neutral.positions));
+    ASSERT_OK_AND_ASSIGN(auto en, PerFrameErrors(predicted, captured));
+    ASSERT_OK_AND_ASSIGN(auto ed, PerFrameErrors(delta, captured));
+    e_nfdt.insert(e_nfdt.end(), en.begin(), en.end());
+    e_delta.insert(e_delta.end(), ed.begin(), ed.end());
+  }
+  ASSERT_EQ(subjects, kPairsSubjects);
+  const ErrorStats n = SummarizeErrors(e_nfdt), de = SummarizeErrors(e_delta);
+  std::printf(
+      "default model, pairs of %d held-out subjects: nfdt %s; delta "
+      "%s; ratio %.3f\n",
+      subjects, n.BriefReport().c_str(), de.BriefReport().c_str(),
+      n.mean_mm / de.mean_mm);
+  EXPECT_LT(n.mean_mm, kMaxPairsRatioToDelta * de.mean_mm);
 }
 
 }  // namespace
