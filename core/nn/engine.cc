@@ -262,7 +262,7 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Load(
       nn::ModelFile model,
       nn::ReadModelFile(model_path, options.expected_template_topology));
   NFDT_ASSIGN_OR_RETURN(torch::Device device, nn::ParseDevice(options.device));
-  if (options.threads > 0) torch::set_num_threads(options.threads);
+  nn::SetTorchThreads(options.threads);
   nn::ShapeTransformer net{nullptr};
   NFDT_RETURN_IF_ERROR(nn::CatchTorch(
       model_path, [&] { net = nn::ShapeTransformer(model.config); }));

@@ -145,7 +145,7 @@ absl::StatusOr<std::unique_ptr<Learner>> Learner::Create(
     const LearnerOptions& options) {
   NFDT_RETURN_IF_ERROR(options.Validate());
   NFDT_ASSIGN_OR_RETURN(torch::Device device, ParseDevice(options.device));
-  if (options.threads > 0) torch::set_num_threads(options.threads);
+  SetTorchThreads(options.threads);
   std::unique_ptr<Learner> learner;
   NFDT_RETURN_IF_ERROR(CatchTorch("creating the network", [&] {
     learner = std::make_unique<TorchLearner>(options, device);

@@ -5,8 +5,13 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "core/base/parallel.h"
 
 namespace nfdt::nn {
+
+void SetTorchThreads(int threads) {
+  torch::set_num_threads(threads > 0 ? threads : HardwareThreads());
+}
 
 absl::StatusOr<torch::Device> ParseDevice(const std::string& device) {
   if (device == "cpu") return torch::Device(torch::kCPU);

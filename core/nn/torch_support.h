@@ -16,6 +16,11 @@ namespace nfdt::nn {
 // without a GPU, INVALID_ARGUMENT for anything else.
 absl::StatusOr<torch::Device> ParseDevice(const std::string& device);
 
+// Sets LibTorch's intra-op CPU threads: `threads`, or every hardware thread
+// for 0 (LibTorch's own default may be 1: Debian's build starts with one
+// thread whatever the machine has). Process-wide.
+void SetTorchThreads(int threads);
+
 std::vector<WeightTensor> ModuleWeights(const torch::nn::Module& module);
 // Copies every named parameter; refuses missing, extra or mis-shaped tensors.
 absl::Status SetModuleWeights(torch::nn::Module& module,
