@@ -30,7 +30,8 @@ int Run(int argc, char** argv) {
   flags.String("listen", &listen, "host:port to bind (port 0: any free port)");
   flags.String("device", &device, "cpu, cuda or cuda:N");
   flags.Int("threads", &threads, "CPU intra-op threads (0: all cores)");
-  flags.Int("max-batch", &o.max_batch, "frames per engine batch");
+  flags.Int("max-batch", &o.max_batch,
+            "frames per engine batch (0: 1 on CPU, 8 on CUDA)");
   flags.Double("max-batch-wait-ms", &o.max_batch_wait_ms,
                "how long a batch waits to fill (ms)");
   flags.Int("max-in-flight", &o.max_in_flight,

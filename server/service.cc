@@ -1,5 +1,6 @@
 #include "server/service.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <climits>
@@ -51,8 +52,12 @@ absl::Status ServerOptions::Validate() const {
     return absl::InvalidArgumentError(absl::StrCat(
         "stream_idle_seconds must be > 0, got ", stream_idle_seconds));
   }
+  if (max_batch < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("max_batch must be >= 0 (0: by device), got ", max_batch));
+  }
   NFDT_RETURN_IF_ERROR(
-      (BatcherOptions{max_batch, max_batch_wait_ms}.Validate()));
+      (BatcherOptions{std::max(1, max_batch), max_batch_wait_ms}.Validate()));
   if (!allow_insecure_remote && !IsLoopbackAddress(listen) &&
       (tls_cert_pem.empty() || token.empty())) {
     return absl::FailedPreconditionError(absl::StrCat(
@@ -715,6 +720,8 @@ RetargetServer::Impl::TransferBlendshapes(
 
 absl::Status RetargetServer::Impl::Start() {
   NFDT_RETURN_IF_ERROR(options_.Validate());
+  if (options_.max_batch == 0)
+    options_.max_batch = engine_->info().device.rfind("cpu", 0) == 0 ? 1 : 8;
   worker_ = std::make_unique<InferenceWorker>(
       engine_.get(),
       BatcherOptions{options_.max_batch, options_.max_batch_wait_ms});

@@ -34,7 +34,10 @@ struct ServerOptions {
   // Without TLS and a token the server binds loopback addresses only.
   bool allow_insecure_remote = false;
 
-  int max_batch = 8;
+  // Frames per engine call; 0: 1 on a CPU engine, 8 on CUDA. Measured on
+  // 2 CPU cores (nfdt_bench_service, width 64, 1k vertices): 70-78 fps
+  // with batches of 1 against 31-45 fps with batches of 8.
+  int max_batch = 0;
   double max_batch_wait_ms = 2.0;
   int max_in_flight = 8;  // queued frames per stream before reading pauses
   int64_t max_message_bytes = int64_t{16} << 20;

@@ -3,7 +3,7 @@
 // nfdt_client library in one process, talking gRPC over 127.0.0.1 TCP.
 //
 //   nfdt_bench_service [--frames 120] [--width 16] [--blocks 1]
-//                      [--attention full|induced]
+//                      [--attention full|induced] [--max-batch 0]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -72,7 +72,8 @@ Run Stream(nfdt::client::Client& client, const nfdt::testing::TestWorld& w,
   return r;
 }
 
-int Bench(int side, int frames, const nfdt::testing::TestModelOptions& mo) {
+int Bench(int side, int frames, int max_batch,
+          const nfdt::testing::TestModelOptions& mo) {
   const nfdt::testing::TestWorld world =
       nfdt::testing::MakeTestWorld(side, side - 3, 30);
   const int vt = world.template_rig.neutral.num_vertices();
@@ -110,7 +111,7 @@ int Bench(int side, int frames, const nfdt::testing::TestModelOptions& mo) {
 
   nfdt::service::ServerOptions so;
   so.listen = "127.0.0.1:0";
-  so.max_batch = 8;
+  so.max_batch = max_batch;
   so.max_batch_wait_ms = 2;
   auto served = nfdt::Engine::Load(model, eo);
   if (!served.ok()) return 1;
@@ -128,7 +129,8 @@ int Bench(int side, int frames, const nfdt::testing::TestModelOptions& mo) {
     for (int streams : {1, 8}) {
       const Run r = Stream(**client, world, streams, frames);
       const double per_frame = r.fps > 0 ? 1000.0 / r.fps : 0;
-      const double base = engine_ms[1];  // the server batches up to 8
+      const double base = engine_ms[max_batch > 1];  // batch the server uses
+      // (0 resolves to 1 on this CPU engine)
       std::printf(
           "V=%5d->%5d %-7s streams=%d  %7.1f fps  p50 %7.2f ms  p99 %7.2f ms  "
           "sent %6.0f B/frame (raw f32 %6d, %4.1fx)  received %6.0f B/frame "
@@ -156,14 +158,20 @@ int main(int argc, char** argv) {
   flags.Int("width", &mo.width, "model width");
   flags.Int("blocks", &mo.blocks, "model blocks");
   flags.String("attention", &mo.attention, "full or induced");
+  int max_batch = 0;
+  flags.Int("max-batch", &max_batch,
+            "server: frames per engine call (0: the server's default, 1 on "
+            "CPU)");
   if (auto s = flags.Parse(argc, argv); !s.ok() || flags.help_requested()) {
     std::cout << flags.Usage();
     return s.ok() ? 0 : 2;
   }
-  std::printf("model width %d, %d blocks, %s attention; %d frames per run\n",
-              mo.width, mo.blocks, mo.attention.c_str(), frames);
+  std::printf(
+      "model width %d, %d blocks, %s attention; %d frames per run; server "
+      "max batch %d\n",
+      mo.width, mo.blocks, mo.attention.c_str(), frames, max_batch);
   for (int side : {32, 71}) {  // 1024 and 5041 template vertices
-    if (int rc = Bench(side, frames, mo); rc != 0) return rc;
+    if (int rc = Bench(side, frames, max_batch, mo); rc != 0) return rc;
   }
   return 0;
 }

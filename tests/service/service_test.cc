@@ -119,6 +119,9 @@ TEST_F(ServiceTest, StreamsSixtyFramesMatchingTheInProcessEngine) {
       0);
   const std::string id = out.substr(0, out.find('\n'));
   EXPECT_EQ(id.size(), 16u);
+  // A CPU server batches one frame per engine call unless told otherwise.
+  ASSERT_EQ(Client({"info", "--server", server.address()}, &out), 0);
+  EXPECT_THAT(out, HasSubstr("max batch:         1\n"));
   // Idempotent: the same mesh gives the same id.
   ASSERT_EQ(
       Client({"register", "--server", server.address(), "--target", Target()},
