@@ -129,8 +129,8 @@ int Bench(int side, int frames, int max_batch,
     for (int streams : {1, 8}) {
       const Run r = Stream(**client, world, streams, frames);
       const double per_frame = r.fps > 0 ? 1000.0 / r.fps : 0;
-      const double base = engine_ms[max_batch > 1];  // batch the server uses
-      // (0 resolves to 1 on this CPU engine)
+      // The batch the server uses (0 resolves to 1 on this CPU engine).
+      const double base = engine_ms[max_batch > 1];
       std::printf(
           "V=%5d->%5d %-7s streams=%d  %7.1f fps  p50 %7.2f ms  p99 %7.2f ms  "
           "sent %6.0f B/frame (raw f32 %6d, %4.1fx)  received %6.0f B/frame "

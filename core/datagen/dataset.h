@@ -60,6 +60,12 @@ inline constexpr char kShardExtension[] = ".nfdtshard";
 // contiguous floats), the precision shards store and the trainer consumes.
 using PositionsF = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
+// True for the name of a sequence or one of its frames ("sequences/talk",
+// "sequences/talk#0012"); expressions are named "expressions/<stem>".
+inline bool IsSequenceName(const std::string& name) {
+  return name.rfind("sequences/", 0) == 0;
+}
+
 // One training triple.
 struct DatasetSample {
   std::string subject;             // subject name

@@ -7,7 +7,6 @@
 #include <fstream>
 #include <map>
 #include <mutex>
-#include <sstream>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
@@ -347,7 +346,7 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
               pe += MeanVertexError(r.template_expression, job.truth[f]);
             }
             ShardSample& sample = shard.samples[job.first_sample + f];
-            sample.name = coupled && job.name.rfind("sequences/", 0) == 0
+            sample.name = coupled && IsSequenceName(job.name)
                               ? FrameName(job.name, static_cast<int>(f))
                               : job.name;
             sample.template_expression = std::move(r.template_expression);

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <map>
 
+#include "core/base/status_macros.h"
 #include "core/datagen/patch_model.h"
 #include "core/datagen/projection.h"
 #include "core/geometry/delta_transfer.h"
@@ -29,14 +30,39 @@ struct KindErrors {
   std::vector<Eigen::VectorXd> nfdt, delta;
 };
 
-TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
+// models/default.nfdt on the CPU, every core.
+absl::StatusOr<std::unique_ptr<Engine>> LoadDefaultModel() {
   const std::string path =
       std::string(NFDT_SOURCE_DIR) + "/models/default.nfdt";
-  ASSERT_TRUE(std::filesystem::exists(path)) << path << " is missing";
+  if (!std::filesystem::exists(path))
+    return absl::NotFoundError(path + " is missing");
   EngineOptions engine_options;
   engine_options.threads = 0;
-  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine,
-                       Engine::Load(path, engine_options));
+  return Engine::Load(path, engine_options);
+}
+
+// Adds the model's and delta transfer's per-frame errors on one target:
+// template frames (#Vt by 3, mm) in, the target's true frames to compare.
+absl::Status AddErrors(Engine& engine, const Positions& template_neutral,
+                       const Mesh& target,
+                       const std::vector<Positions>& template_frames,
+                       const std::vector<Positions>& truth, KindErrors* k) {
+  NFDT_ASSIGN_OR_RETURN(std::string id, engine.RegisterTarget(target));
+  NFDT_ASSIGN_OR_RETURN(std::vector<Positions> predicted,
+                        engine.Transfer(id, template_frames));
+  for (Positions& x : predicted) x += target.positions;
+  NFDT_ASSIGN_OR_RETURN(
+      std::vector<Positions> delta,
+      DeltaTransfer(template_neutral, template_frames, target.positions));
+  NFDT_ASSIGN_OR_RETURN(auto e_nfdt, PerFrameErrors(predicted, truth));
+  NFDT_ASSIGN_OR_RETURN(auto e_delta, PerFrameErrors(delta, truth));
+  k->nfdt.insert(k->nfdt.end(), e_nfdt.begin(), e_nfdt.end());
+  k->delta.insert(k->delta.end(), e_delta.begin(), e_delta.end());
+  return absl::OkStatus();
+}
+
+TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine, LoadDefaultModel());
 
   synth::WorldOptions o;  // the default world: seed 1, lo resolution
   o.eval_subjects = 1;
@@ -51,22 +77,9 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
     const synth::EvalCaseSpec& spec = world.eval_cases()[i];
     if (spec.kind != "static" && spec.kind != "sequence") continue;
     const synth::EvalCaseResult c = world.GenerateEvalCase(i);
-    ASSERT_OK_AND_ASSIGN(std::string id,
-                         engine->RegisterTarget(c.target_neutral));
-    ASSERT_OK_AND_ASSIGN(std::vector<Positions> d,
-                         engine->Transfer(id, c.template_frames));
-    std::vector<Positions> predicted;
-    for (const Positions& x : d)
-      predicted.push_back(c.target_neutral.positions + x);
-    ASSERT_OK_AND_ASSIGN(std::vector<Positions> delta,
-                         DeltaTransfer(rig.neutral.positions, c.template_frames,
-                                       c.target_neutral.positions));
-    ASSERT_OK_AND_ASSIGN(auto e_nfdt,
-                         PerFrameErrors(predicted, c.ground_truth));
-    ASSERT_OK_AND_ASSIGN(auto e_delta, PerFrameErrors(delta, c.ground_truth));
-    KindErrors& k = by_kind[spec.kind];
-    k.nfdt.insert(k.nfdt.end(), e_nfdt.begin(), e_nfdt.end());
-    k.delta.insert(k.delta.end(), e_delta.begin(), e_delta.end());
+    ASSERT_OK(AddErrors(*engine, rig.neutral.positions, c.target_neutral,
+                        c.template_frames, c.ground_truth,
+                        &by_kind[spec.kind]));
   }
   ASSERT_EQ(by_kind.size(), 2u);
   for (const auto& [kind, k] : by_kind) {
@@ -88,20 +101,14 @@ constexpr double kMaxPairsRatioToDelta = 0.8;
 constexpr int kPairsSubjects = 6;
 
 TEST(DefaultModelTest, BeatsDeltaTransferOnHeldOutDatagenPairs) {
-  const std::string path =
-      std::string(NFDT_SOURCE_DIR) + "/models/default.nfdt";
-  ASSERT_TRUE(std::filesystem::exists(path)) << path << " is missing";
-  EngineOptions engine_options;
-  engine_options.threads = 0;
-  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine,
-                       Engine::Load(path, engine_options));
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine, LoadDefaultModel());
   const synth::World world{synth::WorldOptions()};
   const Rig rig = world.TemplateRig();
   ASSERT_OK_AND_ASSIGN(PatchModel patches,
                        PatchModel::Build(rig, PatchOptions()));
   ASSERT_OK_AND_ASSIGN(PatchProjector projector,
                        PatchProjector::Create(&patches, ProjectionOptions()));
-  std::vector<Eigen::VectorXd> e_nfdt, e_delta;
+  KindErrors pairs;
   int subjects = 0;
   for (int s = 0; s < static_cast<int>(world.subjects().size()) &&
                   subjects < kPairsSubjects;
@@ -117,22 +124,12 @@ TEST(DefaultModelTest, BeatsDeltaTransferOnHeldOutDatagenPairs) {
       t_star.push_back(r.template_expression);
       captured.push_back(r.subject_expression);
     }
-    ASSERT_OK_AND_ASSIGN(std::string id, engine->RegisterTarget(data.neutral));
-    ASSERT_OK_AND_ASSIGN(std::vector<Positions> d,
-                         engine->Transfer(id, t_star));
-    std::vector<Positions> predicted;
-    for (const Positions& x : d)
-      predicted.push_back(data.neutral.positions + x);
-    ASSERT_OK_AND_ASSIGN(
-        std::vector<Positions> delta,
-        DeltaTransfer(rig.neutral.positions, t_star, data.neutral.positions));
-    ASSERT_OK_AND_ASSIGN(auto en, PerFrameErrors(predicted, captured));
-    ASSERT_OK_AND_ASSIGN(auto ed, PerFrameErrors(delta, captured));
-    e_nfdt.insert(e_nfdt.end(), en.begin(), en.end());
-    e_delta.insert(e_delta.end(), ed.begin(), ed.end());
+    ASSERT_OK(AddErrors(*engine, rig.neutral.positions, data.neutral, t_star,
+                        captured, &pairs));
   }
   ASSERT_EQ(subjects, kPairsSubjects);
-  const ErrorStats n = SummarizeErrors(e_nfdt), de = SummarizeErrors(e_delta);
+  const ErrorStats n = SummarizeErrors(pairs.nfdt),
+                   de = SummarizeErrors(pairs.delta);
   std::printf(
       "default model, pairs of %d held-out subjects: nfdt %s; delta "
       "%s; ratio %.3f\n",

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <iterator>
 #include <map>
 #include <utility>
 
@@ -71,7 +72,7 @@ namespace {
 const char* const kKindOrder[] = {"static",        "sequence", "interpolation",
                                   "irregular",     "creature", "pairs-static",
                                   "pairs-sequence"};
-constexpr int kKinds = sizeof(kKindOrder) / sizeof(kKindOrder[0]);
+constexpr int kKinds = static_cast<int>(std::size(kKindOrder));
 
 int KindRank(const std::string& kind) {
   for (int i = 0; i < kKinds; ++i) {
@@ -314,14 +315,11 @@ absl::StatusOr<EvalReport> EvaluateDatasetPairs(
         absl::StrCat(dataset_dir, ": no held-out subject to evaluate"));
   const Mesh& tmpl = reader.template_neutral();
   // Cases: one per held-out subject and sample kind present.
-  auto is_sequence = [](const std::string& name) {
-    return name.rfind("sequences/", 0) == 0;
-  };
   int total_cases = 0;
   for (int s : shards) {
     const std::vector<std::string>& names = reader.shards()[s].sample_names;
     const long long seq =
-        std::count_if(names.begin(), names.end(), is_sequence);
+        std::count_if(names.begin(), names.end(), IsSequenceName);
     total_cases += (seq > 0) + (seq < static_cast<long long>(names.size()));
   }
   Evaluator evaluator(tmpl, methods, options, total_cases);
@@ -346,7 +344,7 @@ absl::StatusOr<EvalReport> EvaluateDatasetPairs(
       data.target_neutral = tmpl;
       data.target_neutral.positions = samples[0].subject_neutral.cast<double>();
       for (const DatasetSample& sample : samples) {
-        if (is_sequence(sample.name) != sequence) continue;
+        if (IsSequenceName(sample.name) != sequence) continue;
         data.template_frames.push_back(
             sample.template_expression.cast<double>());
         data.ground_truth.push_back(sample.subject_expression.cast<double>());

@@ -6,4 +6,4 @@ add_library(nfdt_trainer
 )
 target_link_libraries(nfdt_trainer
   PUBLIC nfdt_nn nfdt_geometry nfdt_base absl::status absl::statusor
-  PRIVATE nfdt_datagen nfdt_io absl::strings absl::str_format)
+  PRIVATE nfdt_datagen nfdt_io nfdt_render absl::strings absl::str_format)

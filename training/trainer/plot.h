@@ -1,5 +1,5 @@
 // Line plots of training curves rasterised into an RGB image, with tick
-// values, axis titles and a legend drawn in a built-in 5x7 pixel font.
+// values, axis titles and a legend in the render layer's 5x7 pixel font.
 #ifndef NFDT_TRAINING_TRAINER_PLOT_H_
 #define NFDT_TRAINING_TRAINER_PLOT_H_
 
@@ -29,8 +29,8 @@ ImageRgb PlotCurves(const std::vector<Curve>& curves,
                     const PlotLabels& labels = {}, int width = 800,
                     int height = 400);
 
-// Pixel width of `text` drawn at `scale` (the font is 5x7, 6 wide with the
-// gap between characters).
+// Pixel width of `text` drawn at `scale` (core/render's DrawText: 5x7
+// glyphs, 6 wide with the gap between characters).
 int TextWidth(const std::string& text, int scale);
 
 }  // namespace nfdt::trainer
