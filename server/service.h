@@ -35,8 +35,10 @@ struct ServerOptions {
   bool allow_insecure_remote = false;
 
   // Frames per engine call; 0: 1 on a CPU engine, 8 on CUDA. Measured on
-  // 2 CPU cores (nfdt_bench_service, width 64, 1k vertices): 70-78 fps
-  // with batches of 1 against 31-45 fps with batches of 8.
+  // 2 CPU cores (nfdt_bench_service, width 64, induced): at 1k vertices
+  // batches of 1 and 8 serve the same 64-78 fps; at 5k vertices with 8
+  // streams batches of 1 serve 12.7-13.3 fps against 8.4-9.1 with 8, and
+  // a lone stream waits for no batch to fill.
   int max_batch = 0;
   double max_batch_wait_ms = 2.0;
   int max_in_flight = 8;  // queued frames per stream before reading pauses

@@ -15,6 +15,7 @@
 
 #include "absl/strings/str_format.h"
 #include "core/base/flags.h"
+#include "core/base/host_memory.h"
 #include "core/nn/engine.h"
 #include "core/nn/features.h"
 #include "core/nn/learner.h"
@@ -29,8 +30,13 @@ double Now() {
       .count();
 }
 
-// Peak resident set since the last ResetPeak(), MiB (Linux /proc).
-void ResetPeak() { std::ofstream("/proc/self/clear_refs") << "5"; }
+// Peak resident set since the last ResetPeak(), MiB (Linux /proc). The
+// engine keeps freed memory in the process, so it is handed back first:
+// each row's peak is its own.
+void ResetPeak() {
+  ReleaseFreedMemory();
+  std::ofstream("/proc/self/clear_refs") << "5";
+}
 double PeakRssMiB() {
   std::ifstream in("/proc/self/status");
   std::string line;

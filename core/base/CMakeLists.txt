@@ -5,6 +5,7 @@ add_library(nfdt_base
   files.cc
   flags.cc
   hash.cc
+  host_memory.cc
   parallel.cc
   progress.cc
 )

@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/base/hash.h"
+#include "core/base/host_memory.h"
 #include "core/base/status_macros.h"
 #include "core/geometry/correspondence.h"
 #include "core/nn/features.h"
@@ -263,6 +264,7 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Load(
       nn::ReadModelFile(model_path, options.expected_template_topology));
   NFDT_ASSIGN_OR_RETURN(torch::Device device, nn::ParseDevice(options.device));
   nn::SetTorchThreads(options.threads);
+  KeepFreedMemoryInProcess();
   nn::ShapeTransformer net{nullptr};
   NFDT_RETURN_IF_ERROR(nn::CatchTorch(
       model_path, [&] { net = nn::ShapeTransformer(model.config); }));

@@ -3,6 +3,7 @@
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
+#include "core/base/host_memory.h"
 #include "core/base/status_macros.h"
 #include "core/nn/features.h"
 #include "core/nn/shape_transformer.h"
@@ -146,6 +147,7 @@ absl::StatusOr<std::unique_ptr<Learner>> Learner::Create(
   NFDT_RETURN_IF_ERROR(options.Validate());
   NFDT_ASSIGN_OR_RETURN(torch::Device device, ParseDevice(options.device));
   SetTorchThreads(options.threads);
+  KeepFreedMemoryInProcess();
   std::unique_ptr<Learner> learner;
   NFDT_RETURN_IF_ERROR(CatchTorch("creating the network", [&] {
     learner = std::make_unique<TorchLearner>(options, device);
