@@ -487,7 +487,7 @@ ResponseParams ResponseFromTraits(
       7.5 * std::exp(0.9 * std::tanh(1.5 * e[9] + 0.8 * z(kChinLength) +
                                      0.5 * z(kFaceDepth)));
   r.jaw_glide_deg = 35 + 15 * std::tanh(1.2 * e[10] + 0.6 * z(kFaceHeight));
-  r.cheek_bulge_mm = (0.6 + 0.38 * t[kCheekFullness]) * std::exp(0.1 * e[3]);
+  r.cheek_bulge_mm = (0.8 + 0.5 * t[kCheekFullness]) * std::exp(0.1 * e[3]);
   r.wrinkle_spacing_mm = t[kForeheadHeight] / 4.2;
   r.wrinkle_depth_mm = 1.1 * std::exp(0.25 * e[4]);
   r.lip_roll_mm = 0.32 * t[kLipFullness] * std::exp(0.1 * e[5]);
@@ -534,6 +534,41 @@ enum Curve {
   kBump,     // 4 r (1 - r): out and back (an arc)
   kProduct,  // r_a * r_b: a corrective
 };
+
+// The lips and mouth corners cannot be pulled every way at once: per side,
+// the load of the units acting on that corner (smile, frown, stretch, and
+// pucker and funnel, which gather both corners; half for press, upper lip
+// up and lower lip down) passes unchanged up to 1.5 and saturates smoothly
+// toward 2.2 beyond (C1 at 1.5), scaling that side's units and the shared
+// ones (by the more loaded side). Any unit alone, and the sparse
+// combinations people make, are unchanged; piling antagonists up (smile +
+// frown + stretch + pucker at full) no longer folds the lips. The same for
+// every identity: it is mechanics, not style.
+void LimitMouthLoad(std::vector<double>& a) {
+  constexpr double kFree = 1.5, kCap = 2.2;
+  const int shared_full[] = {kPucker, kFunnel};
+  const int shared_half[] = {kPress, kUpperUp, kLowerDown};
+  double shared = 0;
+  for (int k : shared_full) shared += a[k];
+  for (int k : shared_half) shared += 0.5 * a[k];
+  double scale[2];
+  const int side_units[2][3] = {{kSmileL, kFrownL, kStretchL},
+                                {kSmileR, kFrownR, kStretchR}};
+  for (int side = 0; side < 2; ++side) {
+    double load = shared;
+    for (int k : side_units[side]) load += a[k];
+    scale[side] = 1;
+    if (load > kFree) {
+      const double limited =
+          kFree + (kCap - kFree) * std::tanh((load - kFree) / (kCap - kFree));
+      scale[side] = limited / load;
+    }
+    for (int k : side_units[side]) a[k] *= scale[side];
+  }
+  const double both = std::min(scale[0], scale[1]);
+  for (int k : shared_full) a[k] *= both;
+  for (int k : shared_half) a[k] *= both;
+}
 
 }  // namespace
 
@@ -713,12 +748,12 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
     const int frown = k == 0 ? kFrownL : kFrownR;
     const int stretch = k == 0 ? kStretchL : kStretchR;
     add(smile, kPower, field([&](int i) -> Eigen::Vector3d {
-          return rp.gain[smile] * G(i, corner[k], 20, smile) *
-                 Frame(i, 8 * sg, 7, -3);
+          return rp.gain[smile] * G(i, corner[k], 24, smile) *
+                 Frame(i, 9 * sg, 9, -3);
         }));
     // Secondary: the cheek bulges, more for fuller cheeks, late in the smile.
     add(smile, kLate, field([&](int i) -> Eigen::Vector3d {
-          return G(i, cheek[k], 18, smile) *
+          return G(i, cheek[k], 24, smile) *
                  Frame(i, 0, 1.2 * rp.cheek_bulge_mm * 0.5, rp.cheek_bulge_mm);
         }));
     add(frown, kPower, field([&](int i) -> Eigen::Vector3d {
@@ -726,8 +761,8 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
                  Frame(i, 2 * sg, -7, -1);
         }));
     add(stretch, kPower, field([&](int i) -> Eigen::Vector3d {
-          return rp.gain[stretch] * G(i, corner[k], 20, stretch) *
-                 Frame(i, 8 * sg, -4, -1.5);
+          return rp.gain[stretch] * G(i, corner[k], 22, stretch) *
+                 Frame(i, 9 * sg, -5, -1.5);
         }));
     // Corrective jawOpen + smile: with the mouth open the corners go further
     // back and out and the upper lip lifts.
@@ -745,7 +780,7 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
       }));
   add(kPucker, kPower, field([&](int i) -> Eigen::Vector3d {
         const double x = neutral_(i, 0);
-        const double m = lip_mask(i, kPucker) + 0.4 * G(i, mouth, 22, kPucker);
+        const double m = lip_mask(i, kPucker) + 0.5 * G(i, mouth, 28, kPucker);
         return rp.gain[kPucker] * m *
                MouthFrame(i, -7 * Clamp(x / mw, -1.3, 1.3), 0, 7);
       }));
@@ -766,30 +801,41 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
   add(kFunnel, kPower, field([&](int i) -> Eigen::Vector3d {
         const double x = neutral_(i, 0);
         const double up = upper_of_cut(i, DomainCuts::kMouthV) ? 1 : -1;
-        return rp.gain[kFunnel] * lip_mask(i, kFunnel) *
-               MouthFrame(i, -3 * Clamp(x / mw, -1.3, 1.3), 2.5 * up, 4);
+        const double in = Clamp(x / mw, -1.3, 1.3);
+        // Up and down only between the corners: beyond them the two lips
+        // are one surface.
+        const double open = 1 - Smoothstep(0.6 * mw, 0.95 * mw, std::abs(x));
+        // The lips flare (up and down: they open at the centre); around
+        // them the tissue only goes forward and in, continuous across the
+        // mouth line beyond the corners.
+        return rp.gain[kFunnel] *
+               (lip_mask(i, kFunnel) * MouthFrame(i, -3.5 * in, 3 * up * open, 5) +
+                0.5 * G(i, mouth, 22, kFunnel) * MouthFrame(i, -2 * in, 0, 4));
       }));
   // Press: lips meet (never cross: the travel is a fraction of the gap).
   add(kPress, kPower, field([&](int i) -> Eigen::Vector3d {
         const double f = 0.42 * std::min(rp.gain[kPress], 1.12);
         return f * gap(i, DomainCuts::kMouthV, 0.04) +
-               rp.gain[kPress] * lip_mask(i, kPress) * -1.5 * forward;
+               rp.gain[kPress] *
+                   (lip_mask(i, kPress) * -3.0 * forward +
+                    0.4 * G(i, mouth + Eigen::Vector3d(0, -18, 0), 20, kPress) *
+                        Frame(i, 0, 2.5, 0));
       }));
   add(kUpperUp, kPower, field([&](int i) -> Eigen::Vector3d {
         const double m = upper_of_cut(i, DomainCuts::kMouthV) ? 1.0 : 0.15;
         return rp.gain[kUpperUp] * m * nose_guard(i) *
-               G(i, mouth, 20, kUpperUp) * MouthFrame(i, 0, 5, 1);
+               G(i, mouth, 28, kUpperUp) * MouthFrame(i, 0, 7.5, 1.5);
       }));
   add(kLowerDown, kPower, field([&](int i) -> Eigen::Vector3d {
         const double m = upper_of_cut(i, DomainCuts::kMouthV) ? 0.15 : 1.0;
-        return rp.gain[kLowerDown] * m * G(i, mouth, 20, kLowerDown) *
-               MouthFrame(i, 0, -5, 1);
+        return rp.gain[kLowerDown] * m * G(i, mouth, 28, kLowerDown) *
+               MouthFrame(i, 0, -7, 1.5);
       }));
   add(kCheekPuff, kPower, field([&](int i) -> Eigen::Vector3d {
         return rp.gain[kCheekPuff] *
-               ((G(i, cheek[0], 26, kCheekPuff) +
-                 G(i, cheek[1], 26, kCheekPuff)) *
-                    Frame(i, 0, 0, 6.5) +
+               ((G(i, cheek[0], 32, kCheekPuff) +
+                 G(i, cheek[1], 32, kCheekPuff)) *
+                    Frame(i, 0, 0, 11) +
                 0.3 * lip_mask(i, kCheekPuff) * MouthFrame(i, 0, 0, 2));
       }));
   for (int k = 0; k < 2; ++k) {
@@ -804,16 +850,16 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
     auto on_side = [&](int i) { return eye_side(i) == k ? 1.0 : 0.0; };
     add(squint, kPower, field([&](int i) -> Eigen::Vector3d {
           Eigen::Vector3d d =
-              rp.gain[squint] * G(i, infraorbital[k], 18, squint) *
+              rp.gain[squint] * G(i, infraorbital[k], 24, squint) *
               Smoothstep(0, 0.06, DomainCuts::kEyeV - samples[i].v) *
-              Frame(i, 0, 4, 2.5);
+              Frame(i, 0, 5, 3);
           if (!upper_of_cut(i, DomainCuts::kEyeV))
             d += lift * on_side(i) * gap(i, DomainCuts::kEyeV, 0.04);
           return d;
         }));
     add(sneer, kPower, field([&](int i) -> Eigen::Vector3d {
           return rp.gain[sneer] *
-                 (G(i, alar[k], 11, sneer) * Frame(i, 0.5 * sg, 5, 1) +
+                 (G(i, alar[k], 15, sneer) * Frame(i, 0.8 * sg, 7.5, 1.5) +
                   0.4 * G(i, alar[k] + Eigen::Vector3d(0, -12, 0), 9, sneer) *
                       Frame(i, 0, 2, 0));
         }));
@@ -911,10 +957,10 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
 Positions FaceModel::Evaluate(const Activations& activations) const {
   const int n = kNumUnits;
   std::vector<double> a(n, 0.0), r(n, 0.0);
-  for (int k = 0; k < n && k < activations.size(); ++k) {
+  for (int k = 0; k < n && k < activations.size(); ++k)
     a[k] = Clamp(activations(k), 0, 1);
-    r[k] = std::pow(a[k], response_.gamma[k]);
-  }
+  LimitMouthLoad(a);
+  for (int k = 0; k < n; ++k) r[k] = std::pow(a[k], response_.gamma[k]);
   Positions p = neutral_;
   for (const Field& f : fields_) {
     const double rk = r[f.unit];

@@ -293,6 +293,36 @@ TEST(FaceModelTest, CombinationsAreNotAdditive) {
             0.15 * (e.neutral().row(0) - e.neutral().row(1)).norm());
 }
 
+// Units on one mouth corner add up while their load stays moderate and
+// saturate when antagonists pile up (core/synth/face_model.cc,
+// LimitMouthLoad); frown and stretch have no corrective between them, so
+// below the limit their sum is exact.
+TEST(FaceModelTest, MouthCornerLoadSaturatesOnlyWhenUnitsPileUp) {
+  const std::vector<SurfaceSample> samples =
+      RegularTessellation(Resolution::kLo).samples;
+  const FaceModel m(SampleIdentity(21), samples);
+  const Positions& n = m.neutral();
+  auto additive = [&](const std::vector<std::string>& units, double a) {
+    Positions sum = n;
+    Activations all = Activations::Zero(NumActionUnits());
+    for (const std::string& u : units) {
+      sum += m.Evaluate(Unit(u, a)) - n;
+      all += Unit(u, a);
+    }
+    return std::make_pair(m.Evaluate(all), sum);
+  };
+  const auto [light, light_sum] =
+      additive({"mouthFrown_L", "mouthStretch_L"}, 0.7);  // load 1.4
+  EXPECT_LT((light - light_sum).rowwise().norm().maxCoeff(), 1e-9);
+  const auto [piled, piled_sum] =
+      additive({"mouthFrown_L", "mouthStretch_L", "mouthPucker"}, 1.0);
+  const double ratio = MeanNorm(piled - n) / MeanNorm(piled_sum - n);
+  std::printf("frown + stretch + pucker at 1: %.0f%% of their sum\n",
+              100 * ratio);
+  EXPECT_LT(ratio, 0.9);
+  EXPECT_GT(ratio, 0.5);
+}
+
 TEST(FaceModelTest, IdiosyncrasyIsSmallAndInvisibleInTheNeutral) {
   const std::vector<SurfaceSample> samples =
       RegularTessellation(Resolution::kLo).samples;

@@ -196,10 +196,13 @@ TEST(WorldTest, DatabaseCarriesSmallRigidHeadMotionTruthNone) {
 }
 
 TEST(WorldTest, NoFlippedTrianglesAtAnyActivation) {
-  const World world(SmallWorld());
+  WorldOptions o = SmallWorld();
+  o.subjects = 24;
+  o.expressions = 0;
+  const World world(o);
   std::vector<Identity> ids = {world.template_identity(),
                                world.creature_identity()};
-  for (int s = 0; s < 3; ++s) ids.push_back(world.subjects()[s].identity);
+  for (const Subject& s : world.subjects()) ids.push_back(s.identity);
   const int n = NumActionUnits();
   for (const Tessellation* tess : {&world.regular(), &world.irregular()}) {
     for (const Identity& id : ids) {
