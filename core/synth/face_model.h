@@ -30,6 +30,12 @@
 //    units displaced;
 //  - a small per-subject idiosyncrasy (Identity::idiosyncrasy_seed) perturbs
 //    the response without touching the neutral, so it cannot be predicted.
+//
+// Sizes: each action unit's largest motion and the area it moves are those
+// of a production ARKit rig (the ICT FaceKit's shapes: largest motion 0.6-2.1
+// of the kit's, median 0.95; tests/synth/ict_calibration_test.cc). Units on
+// one mouth corner saturate together when antagonists pile up, so no
+// activation in [0, 1] folds the lips.
 #ifndef NFDT_CORE_SYNTH_FACE_MODEL_H_
 #define NFDT_CORE_SYNTH_FACE_MODEL_H_
 

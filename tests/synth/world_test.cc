@@ -239,10 +239,11 @@ TEST(WorldTest, NoFlippedTrianglesAtAnyActivation) {
 // of template topology: the world must be hard for it. Its identity effects
 // are mostly ones a blend of template shapes cannot imitate (the direction
 // of motion, the jaw's glide, mask extents, wrinkles), so what delta gets
-// wrong is what a learned transfer can fix; the mean error this gives (about
-// 1 mm here, 1.2 mm on the default world's eval/) is below the 1.5 mm the
-// world's issue first asked for, which only in-span effects such as a wide
-// range of jaw angles reached (see core/synth/face_model.h).
+// wrong is what a learned transfer can fix; the mean error this gives (1.09
+// mm here, 35% of the displacement, with units sized like a production rig's)
+// is below the 1.5 mm the world's issue first asked for, which only in-span
+// effects such as a wide range of jaw angles reached (see
+// core/synth/face_model.h).
 TEST(WorldTest, DeltaTransferIsClearlyWrongOnTheEvalSet) {
   WorldOptions o = SmallWorld();
   o.sequence_frames = 30;
@@ -282,7 +283,7 @@ TEST(WorldTest, DeltaTransferIsClearlyWrongOnTheEvalSet) {
       "delta transfer on eval: mean error %.2f mm, mean displacement %.2f mm, "
       "ratio %.1f%%\n",
       err, disp, 100 * err / disp);
-  EXPECT_GE(err, 0.9);
+  EXPECT_GE(err, 1.0);
   EXPECT_GE(err / disp, 0.25);
 }
 
