@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "core/base/host_memory.h"
 
 namespace nfdt::service {
 
@@ -15,6 +16,10 @@ absl::Status BatcherOptions::Validate() const {
   if (!(max_wait_ms >= 0)) {
     return absl::InvalidArgumentError(
         absl::StrCat("max_batch_wait_ms must be >= 0, got ", max_wait_ms));
+  }
+  if (!(idle_release_s >= 0)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "release_memory_idle_seconds must be >= 0, got ", idle_release_s));
   }
   return absl::OkStatus();
 }
@@ -52,7 +57,24 @@ void InferenceWorker::Loop() {
     std::vector<FrameWork> batch;
     {
       std::unique_lock<std::mutex> lock(mu_);
-      cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      const auto has_work = [&] { return stopping_ || !queue_.empty(); };
+      const auto idle =
+          std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+              std::chrono::duration<double>(options_.idle_release_s));
+      while (!has_work()) {
+        if (options_.idle_release_s > 0 && worked_since_release_) {
+          if (cv_.wait_for(lock, idle, has_work)) break;
+          // Idle since the last batch: hand the kept heap back.
+          worked_since_release_ = false;
+          ++stats_.memory_releases;
+          lock.unlock();
+          const long long bytes = ReleaseFreedMemory();
+          if (options_.on_release) options_.on_release(bytes);
+          lock.lock();
+        } else {
+          cv_.wait(lock, has_work);
+        }
+      }
       if (queue_.empty()) return;  // stopping and drained
       // Wait for the batch to fill, at most max_wait after its first frame.
       const auto deadline = queue_.front().first + max_wait;
@@ -71,6 +93,7 @@ void InferenceWorker::Loop() {
         batch.push_back(std::move(work));
       }
       if (batch.empty()) continue;
+      worked_since_release_ = true;
       stats_.frames += batch.size();
       ++stats_.batches;
     }

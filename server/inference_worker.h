@@ -25,6 +25,12 @@ namespace nfdt::service {
 struct BatcherOptions {
   int max_batch = 8;         // frames per engine call
   double max_wait_ms = 2.0;  // how long the first frame waits for more
+  // After this long without frames, the heap the engine kept from its work
+  // goes back to the kernel (core/base/host_memory.h), so a burst of large
+  // meshes does not hold the process at its peak; 0: never.
+  double idle_release_s = 10;
+  // Told how many bytes each idle release gave back; may be null.
+  std::function<void(long long bytes)> on_release;
   absl::Status Validate() const;
 };
 
@@ -41,6 +47,7 @@ struct BatcherStats {
   long long frames = 0;
   long long batches = 0;
   long long dropped = 0;  // frames of cancelled streams
+  long long memory_releases = 0;
 };
 
 class InferenceWorker {
@@ -65,6 +72,7 @@ class InferenceWorker {
   std::deque<std::pair<std::chrono::steady_clock::time_point, FrameWork>>
       queue_;
   bool stopping_ = false;
+  bool worked_since_release_ = false;
   BatcherStats stats_;
   std::thread thread_;
 };

@@ -40,6 +40,9 @@ int Run(int argc, char** argv) {
   flags.Int("max-vertices", &o.max_vertices, "largest target vertex count");
   flags.Double("max-message-mb", &max_message_mb,
                "largest request message (MiB)");
+  flags.Double("release-memory-idle-seconds", &o.release_memory_idle_seconds,
+               "seconds without frames before kept heap memory goes back to "
+               "the system (0: never)");
   flags.Double("stream-idle-seconds", &o.stream_idle_seconds,
                "end a stream silent this long (DEADLINE_EXCEEDED)");
   flags.Double("target-cache-mb", &cache_mb,

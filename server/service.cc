@@ -56,8 +56,11 @@ absl::Status ServerOptions::Validate() const {
     return absl::InvalidArgumentError(
         absl::StrCat("max_batch must be >= 0 (0: by device), got ", max_batch));
   }
-  NFDT_RETURN_IF_ERROR(
-      (BatcherOptions{std::max(1, max_batch), max_batch_wait_ms}.Validate()));
+  BatcherOptions batcher;
+  batcher.max_batch = std::max(1, max_batch);
+  batcher.max_wait_ms = max_batch_wait_ms;
+  batcher.idle_release_s = release_memory_idle_seconds;
+  NFDT_RETURN_IF_ERROR(batcher.Validate());
   if (!allow_insecure_remote && !IsLoopbackAddress(listen) &&
       (tls_cert_pem.empty() || token.empty())) {
     return absl::FailedPreconditionError(absl::StrCat(
@@ -722,9 +725,15 @@ absl::Status RetargetServer::Impl::Start() {
   NFDT_RETURN_IF_ERROR(options_.Validate());
   if (options_.max_batch == 0)
     options_.max_batch = engine_->info().device.rfind("cpu", 0) == 0 ? 1 : 8;
-  worker_ = std::make_unique<InferenceWorker>(
-      engine_.get(),
-      BatcherOptions{options_.max_batch, options_.max_batch_wait_ms});
+  BatcherOptions batcher;
+  batcher.max_batch = options_.max_batch;
+  batcher.max_wait_ms = options_.max_batch_wait_ms;
+  batcher.idle_release_s = options_.release_memory_idle_seconds;
+  batcher.on_release = [this](long long bytes) {
+    Log(absl::StrFormat("idle: released %.1f MiB of kept heap",
+                        bytes / 1048576.0));
+  };
+  worker_ = std::make_unique<InferenceWorker>(engine_.get(), batcher);
 
   std::shared_ptr<grpc::ServerCredentials> credentials;
   if (!options_.tls_cert_pem.empty()) {

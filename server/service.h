@@ -46,6 +46,9 @@ struct ServerOptions {
   int max_vertices = 200000;
   int max_streams = 64;
   double stream_idle_seconds = 30;
+  // After this long without frames the heap kept from inference goes back
+  // to the kernel (logged); 0: never.
+  double release_memory_idle_seconds = 10;
   int64_t target_cache_bytes = int64_t{512} << 20;  // shown in GetInfo
 
   // One line per finished stream and lifecycle events; null: silent.

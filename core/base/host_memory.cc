@@ -19,10 +19,16 @@ void KeepFreedMemoryInProcess() {
 #endif
 }
 
-void ReleaseFreedMemory() {
-#if defined(__GLIBC__)
+long long ReleaseFreedMemory() {
+#if defined(__GLIBC__) && (__GLIBC__ > 2 || __GLIBC_MINOR__ >= 33)
+  const long long before = static_cast<long long>(mallinfo2().fordblks);
+  malloc_trim(0);
+  const long long after = static_cast<long long>(mallinfo2().fordblks);
+  return before > after ? before - after : 0;
+#elif defined(__GLIBC__)
   malloc_trim(0);
 #endif
+  return 0;
 }
 
 }  // namespace nfdt

@@ -18,8 +18,9 @@ namespace nfdt {
 void KeepFreedMemoryInProcess();
 
 // Returns what the process keeps of freed memory to the kernel now (for an
-// idle service, or before measuring the next peak).
-void ReleaseFreedMemory();
+// idle service, or before measuring the next peak). Bytes of free heap it
+// gave back (0 where glibc cannot tell).
+long long ReleaseFreedMemory();
 
 }  // namespace nfdt
 
