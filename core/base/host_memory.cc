@@ -1,5 +1,8 @@
 #include "core/base/host_memory.h"
 
+#include <unistd.h>
+
+#include <fstream>
 #include <limits>
 #include <mutex>
 
@@ -19,14 +22,24 @@ void KeepFreedMemoryInProcess() {
 #endif
 }
 
+namespace {
+
+// Resident set in bytes (Linux /proc), -1 where unknown.
+long long ResidentBytes() {
+  std::ifstream statm("/proc/self/statm");
+  long long pages_total = 0, pages_resident = 0;
+  if (!(statm >> pages_total >> pages_resident)) return -1;
+  return pages_resident * sysconf(_SC_PAGESIZE);
+}
+
+}  // namespace
+
 long long ReleaseFreedMemory() {
-#if defined(__GLIBC__) && (__GLIBC__ > 2 || __GLIBC_MINOR__ >= 33)
-  const long long before = static_cast<long long>(mallinfo2().fordblks);
-  malloc_trim(0);
-  const long long after = static_cast<long long>(mallinfo2().fordblks);
-  return before > after ? before - after : 0;
-#elif defined(__GLIBC__)
-  malloc_trim(0);
+#if defined(__GLIBC__)
+  const long long before = ResidentBytes();
+  malloc_trim(0);  // trims the top and madvises free pages inside the heap
+  const long long after = ResidentBytes();
+  if (before >= 0 && after >= 0 && before > after) return before - after;
 #endif
   return 0;
 }

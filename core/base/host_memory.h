@@ -18,8 +18,8 @@ namespace nfdt {
 void KeepFreedMemoryInProcess();
 
 // Returns what the process keeps of freed memory to the kernel now (for an
-// idle service, or before measuring the next peak). Bytes of free heap it
-// gave back (0 where glibc cannot tell).
+// idle service, or before measuring the next peak). How much the resident
+// set shrank, bytes (0 where unknown).
 long long ReleaseFreedMemory();
 
 }  // namespace nfdt

@@ -28,7 +28,8 @@ TEST(HostMemoryTest, LargeBlocksStayInTheHeapUntilReleased) {
   std::free(block);
   // Freed, it stays with the process for the next frame's tensors.
   EXPECT_GE(mallinfo2().fordblks, bytes);
-  ReleaseFreedMemory();
+  // Released, the resident set shrinks by about the block.
+  EXPECT_GT(ReleaseFreedMemory(), static_cast<long long>(bytes / 2));
   EXPECT_LT(mallinfo2().fordblks, bytes);
 }
 #else
