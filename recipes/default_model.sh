@@ -22,14 +22,15 @@ mkdir -p "$WORK" "$ROOT/models"
   --out "$WORK/dataset" --threads 2 --quiet
 
 # CPU default model: width 64, 3 blocks, induced attention (m = 64; full
-# attention ran 19x slower at 1k vertices on CPU), random subsets of 384
-# vertices per sample, delta-skip output with its correction gated to where
-# the template moves (0.3 mm), 60 epochs of 1024 samples (61k samples at
-# ~31 samples/s measured: 33 min on 2 cores).
+# attention serves 3.7x fewer frames per second at 1k vertices on CPU),
+# random subsets of 384 vertices per sample, delta-skip output with its
+# correction gated to where the template moves (0.3 mm), 6 Fourier position
+# bands, 60 epochs of 1024 samples (61k samples at 38 samples/s measured:
+# 27 min on 2 cores).
 "$NFDT" train --dataset "$WORK/dataset" --template-rig "$WORK/world/template/rig" \
   --out "$ROOT/models/default.nfdt" --checkpoint "$WORK/default.ckpt" --resume \
   --log "$ROOT/models/default.csv" --plot "$ROOT/models/default.png" \
-  --width 64 --blocks 3 --heads 4 --mlp-ratio 2 --attention induced --inducing 64 --delta-skip --correction-gate 0.3 \
+  --width 64 --blocks 3 --heads 4 --mlp-ratio 2 --attention induced --inducing 64 --delta-skip --correction-gate 0.3 --position-bands 6 \
   --vertex-subset 384 --batch 8 --epochs 60 --samples-per-epoch 1024 \
   --lr 1e-3 --final-lr 0.05 --warmup 100 --validation-samples 48 \
   --seed 1 --threads 2 --device cpu \

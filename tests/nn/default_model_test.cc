@@ -19,7 +19,7 @@ namespace nfdt {
 namespace {
 
 // A regression guard for the shipped artefact, not the quality target. The
-// model recipes/default_model.sh trains measures 1.000 (static) and 1.013
+// model recipes/default_model.sh trains measures 1.010 (static) and 1.032
 // (sequences) times delta transfer's mean error on this held-out subject, so
 // it does not reach issue 6's 0.7 (models/README.md says why); a broken or
 // mismatched model file, or one without its correction gate, lands above
@@ -94,9 +94,9 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
 // The paper's protocol (`nfdt eval --dataset`): held-out subjects' database
 // expressions through datagen's projection give the template frames T*; the
 // truth is the captured expression. On all 20 held-out subjects the model
-// measures 0.68x delta transfer's mean error there (models/README.md); the
-// ratio varies per subject (0.37-1.12), so this pools the first 6 (0.72 by
-// `nfdt eval --dataset`).
+// measures 0.68x (static) and 0.65x (sequences) delta transfer's mean error
+// there (models/README.md); the ratio varies per subject, so this pools the
+// first 6 (measured 0.701 here).
 constexpr double kMaxPairsRatioToDelta = 0.8;
 constexpr int kPairsSubjects = 6;
 
