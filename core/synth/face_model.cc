@@ -802,14 +802,13 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
         const double x = neutral_(i, 0);
         const double up = upper_of_cut(i, DomainCuts::kMouthV) ? 1 : -1;
         const double in = Clamp(x / mw, -1.3, 1.3);
-        // Up and down only between the corners: beyond them the two lips
-        // are one surface.
+        // The lips flare up and down between the corners only (beyond them
+        // the two lips are one surface); around them the tissue goes
+        // forward and in, continuous across the mouth line.
         const double open = 1 - Smoothstep(0.6 * mw, 0.95 * mw, std::abs(x));
-        // The lips flare (up and down: they open at the centre); around
-        // them the tissue only goes forward and in, continuous across the
-        // mouth line beyond the corners.
         return rp.gain[kFunnel] *
-               (lip_mask(i, kFunnel) * MouthFrame(i, -3.5 * in, 3 * up * open, 5) +
+               (lip_mask(i, kFunnel) *
+                    MouthFrame(i, -3.5 * in, 3 * up * open, 5) +
                 0.5 * G(i, mouth, 22, kFunnel) * MouthFrame(i, -2 * in, 0, 4));
       }));
   // Press: lips meet (never cross: the travel is a fraction of the gap).
