@@ -109,8 +109,8 @@ double MaxDiff(const Positions& a, const Positions& b) {
 
 TEST_F(ServiceTest, StreamsSixtyFramesMatchingTheInProcessEngine) {
   ServerProcess server;
-  ASSERT_OK(server.Start(Model(), *dir_,
-                         {"--release-memory-idle-seconds", "0.3"}));
+  ASSERT_OK(
+      server.Start(Model(), *dir_, {"--release-memory-idle-seconds", "0.3"}));
   ASSERT_OK(server.WaitServing());
 
   std::string out;
@@ -173,8 +173,9 @@ TEST_F(ServiceTest, StreamsSixtyFramesMatchingTheInProcessEngine) {
   EXPECT_LT(worst_vs_exact, 1e-3 + 20 * codec_bound);
   EXPECT_THAT(server.Log(), HasSubstr("frames=60"));
   // Idle after the stream, the server hands its kept heap back (once).
-  for (int i = 0; i < 100 && server.Log().find("idle: released") ==
-                                 std::string::npos; ++i) {
+  for (int i = 0;
+       i < 100 && server.Log().find("idle: released") == std::string::npos;
+       ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   EXPECT_THAT(server.Log(), HasSubstr("idle: released"));

@@ -97,10 +97,10 @@ TEST(IctCalibrationTest, ActionUnitsMoveLikeAProductionRig) {
     // (it reaches further onto the neck) does not count against us.
     const double density_ratio =
         (ours.volume / total) / (theirs.volume / ict_total);
-    std::printf("%-15s max %5.1f mm (kit %5.1f, x%.2f)  mean over the face "
-                "x%.2f of the kit's\n",
-                name.c_str(), ours.max_mm, theirs.max_mm, max_ratio,
-                density_ratio);
+    std::printf(
+        "%-15s max %5.1f mm (kit %5.1f, x%.2f)  mean over the face "
+        "x%.2f of the kit's\n",
+        name.c_str(), ours.max_mm, theirs.max_mm, max_ratio, density_ratio);
     EXPECT_GT(max_ratio, 0.5) << name;
     EXPECT_LT(max_ratio, 2.5) << name;
     max_ratios.push_back(max_ratio);
