@@ -53,14 +53,14 @@ void InferenceWorker::Loop() {
   const auto max_wait =
       std::chrono::duration_cast<std::chrono::steady_clock::duration>(
           std::chrono::duration<double, std::milli>(options_.max_wait_ms));
+  const auto idle =
+      std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+          std::chrono::duration<double>(options_.idle_release_s));
   while (true) {
     std::vector<FrameWork> batch;
     {
       std::unique_lock<std::mutex> lock(mu_);
       const auto has_work = [&] { return stopping_ || !queue_.empty(); };
-      const auto idle =
-          std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-              std::chrono::duration<double>(options_.idle_release_s));
       while (!has_work()) {
         if (options_.idle_release_s > 0 && worked_since_release_) {
           if (cv_.wait_for(lock, idle, has_work)) break;

@@ -31,6 +31,20 @@ namespace nfdt::service {
 
 using Clock = std::chrono::steady_clock;
 
+namespace {
+
+// The batcher's part of the server options (max_batch 0, "by device",
+// counts as 1 until Start resolves it).
+BatcherOptions BatcherOf(const ServerOptions& o) {
+  BatcherOptions b;
+  b.max_batch = std::max(1, o.max_batch);
+  b.max_wait_ms = o.max_batch_wait_ms;
+  b.idle_release_s = o.release_memory_idle_seconds;
+  return b;
+}
+
+}  // namespace
+
 absl::Status ServerOptions::Validate() const {
   if (listen.empty()) return absl::InvalidArgumentError("--listen is empty");
   if (tls_cert_pem.empty() != tls_key_pem.empty()) {
@@ -56,11 +70,7 @@ absl::Status ServerOptions::Validate() const {
     return absl::InvalidArgumentError(
         absl::StrCat("max_batch must be >= 0 (0: by device), got ", max_batch));
   }
-  BatcherOptions batcher;
-  batcher.max_batch = std::max(1, max_batch);
-  batcher.max_wait_ms = max_batch_wait_ms;
-  batcher.idle_release_s = release_memory_idle_seconds;
-  NFDT_RETURN_IF_ERROR(batcher.Validate());
+  NFDT_RETURN_IF_ERROR(BatcherOf(*this).Validate());
   if (!allow_insecure_remote && !IsLoopbackAddress(listen) &&
       (tls_cert_pem.empty() || token.empty())) {
     return absl::FailedPreconditionError(absl::StrCat(
@@ -725,10 +735,7 @@ absl::Status RetargetServer::Impl::Start() {
   NFDT_RETURN_IF_ERROR(options_.Validate());
   if (options_.max_batch == 0)
     options_.max_batch = engine_->info().device.rfind("cpu", 0) == 0 ? 1 : 8;
-  BatcherOptions batcher;
-  batcher.max_batch = options_.max_batch;
-  batcher.max_wait_ms = options_.max_batch_wait_ms;
-  batcher.idle_release_s = options_.release_memory_idle_seconds;
+  BatcherOptions batcher = BatcherOf(options_);
   batcher.on_release = [this](long long bytes) {
     Log(absl::StrFormat("idle: released %.1f MiB of kept heap",
                         bytes / 1048576.0));

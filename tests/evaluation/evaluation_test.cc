@@ -1,7 +1,5 @@
 #include "training/evaluation/evaluation.h"
 
-#include <unistd.h>
-
 #include <filesystem>
 
 #include "core/base/files.h"
@@ -171,20 +169,12 @@ TEST(EvaluationTest, MaxSubjectsKeepsTheFirstSubjectsAndTheCreature) {
   EXPECT_FALSE(EvaluateEvalSet(set.folder, {DeltaMethod()}, options).ok());
 }
 
-}  // namespace
-}  // namespace nfdt
-
-namespace nfdt {
-namespace {
-
 // A dataset whose pairs have a known delta-transfer error: T* = T0 + D and
 // S_P = S0 + D + 0.5 mm along x, so delta transfer is off by exactly 0.5 mm
 // at every vertex; a training subject must not enter the table.
 TEST(EvaluationTest, DatasetPairsAreTheHeldOutSubjectsSamplesByKind) {
   const Mesh tmpl = BumpyGrid(9);
-  const std::string dir = (std::filesystem::temp_directory_path() /
-                           ("nfdt_eval_pairs_" + std::to_string(::getpid())))
-                              .string();
+  const std::string dir = std::string(::testing::TempDir()) + "/eval_pairs";
   std::filesystem::remove_all(dir);
   DatasetWriter writer;
   ASSERT_OK(writer.Open(dir, tmpl));
