@@ -29,6 +29,10 @@ Positions Similarity::Rotate(const Positions& vectors) const {
   return vectors * rotation.transpose();
 }
 
+Positions Similarity::ApplyLinear(const Positions& vectors) const {
+  return scale * vectors * rotation.transpose();
+}
+
 Similarity Similarity::Inverse() const {
   Similarity inv;
   inv.scale = 1.0 / scale;
@@ -95,12 +99,38 @@ absl::StatusOr<Similarity> FitSimilarity(const Positions& source,
   return out;
 }
 
+absl::StatusOr<double> ParseUnits(const std::string& name) {
+  if (name == "auto") return 0.0;
+  if (name == "mm") return kMillimetre;
+  if (name == "cm") return kCentimetre;
+  if (name == "in") return kInch;
+  if (name == "m") return kMetre;
+  return absl::InvalidArgumentError(absl::StrCat(
+      "units \"", name, "\": expected one of auto, mm, cm, in, m"));
+}
+
+std::string UnitsName(double unit_mm) {
+  if (unit_mm == kMillimetre) return "mm";
+  if (unit_mm == kCentimetre) return "cm";
+  if (unit_mm == kInch) return "in";
+  if (unit_mm == kMetre) return "m";
+  return absl::StrFormat("x%g mm", unit_mm);
+}
+
 absl::Status AlignmentOptions::Validate() const {
+  if (!(target_unit_mm >= 0) || !std::isfinite(target_unit_mm)) {
+    return absl::InvalidArgumentError(
+        "alignment: target_unit_mm must be finite and >= 0 (0: detect)");
+  }
   if (max_iterations < 0) {
     return absl::InvalidArgumentError("alignment: max_iterations must be >= 0");
   }
   if (!(tolerance_mm >= 0)) {
     return absl::InvalidArgumentError("alignment: tolerance_mm must be >= 0");
+  }
+  if (!(max_proportion >= 1) || !std::isfinite(max_proportion)) {
+    return absl::InvalidArgumentError(
+        "alignment: max_proportion must be finite and >= 1");
   }
   if (!(max_rotation_degrees > 0 && max_rotation_degrees <= 180)) {
     return absl::InvalidArgumentError(
@@ -109,13 +139,18 @@ absl::Status AlignmentOptions::Validate() const {
   if (!std::isfinite(outlier_factor)) {
     return absl::InvalidArgumentError("alignment: outlier_factor not finite");
   }
+  if (max_points < 3) {
+    return absl::InvalidArgumentError("alignment: max_points must be >= 3");
+  }
   return absl::OkStatus();
 }
 
 std::string AlignmentSummary::BriefReport() const {
-  return absl::StrFormat("alignment: %d iterations, RMS %.3f -> %.3f mm%s",
-                         iterations, initial_rms_mm, final_rms_mm,
-                         converged ? " (converged)" : "");
+  return absl::StrFormat(
+      "alignment: units %s, face size %.3f x the template's, %d iterations "
+      "(best of %d starts), RMS %.3f -> %.3f mm%s",
+      UnitsName(target_unit_mm), proportion, iterations, starts,
+      initial_rms_mm, final_rms_mm, converged ? " (converged)" : "");
 }
 
 namespace {
@@ -200,7 +235,14 @@ Similarity PointToPlaneStep(const Similarity& current, const Positions& y,
     jtj(6, 6) = 1;
     jtr[6] = 0;
   }
-  const Eigen::Matrix<double, 7, 1> delta = jtj.ldlt().solve(jtr);
+  Eigen::Matrix<double, 7, 1> delta = jtj.ldlt().solve(jtr);
+  // Trust region: the linearisation holds for small steps only, and far from
+  // the solution (a first start a few millimetres off) it can ask for a
+  // shrink towards the centroid that no later step undoes. At most 0.1 rad
+  // and 10% of scale per step; the translation follows from the solve.
+  const double angle_step = delta.head<3>().norm();
+  if (angle_step > 0.1) delta.head<3>() *= 0.1 / angle_step;
+  delta[6] = std::clamp(delta[6], -0.1, 0.1);
   const Eigen::Vector3d omega = delta.head<3>();
   const double angle = omega.norm();
   const Eigen::Matrix3d r_step =
@@ -216,74 +258,127 @@ Similarity PointToPlaneStep(const Similarity& current, const Positions& y,
   return next;
 }
 
-absl::StatusOr<Similarity> AlignWithTree(const TriangleAabbTree& tree,
-                                         const Positions& template_positions,
-                                         const Positions& target,
-                                         const AlignmentOptions& options,
-                                         AlignmentSummary* summary) {
-  NFDT_RETURN_IF_ERROR(options.Validate());
-  AlignmentSummary local;
-  AlignmentSummary& s = summary ? *summary : local;
-  s = AlignmentSummary();
-  if (target.rows() < 3) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("alignment: target has ", target.rows(),
-                     " vertices; at least 3 are needed"));
+// Mean of the points whose z lies in the top 2% of the z range: the nose tip
+// region of a face delivered looking along +z.
+Eigen::RowVector3d FrontPoint(const Positions& p) {
+  const double top = p.col(2).maxCoeff();
+  const double cut = top - 0.02 * (top - p.col(2).minCoeff());
+  Eigen::RowVector3d sum = Eigen::RowVector3d::Zero();
+  int count = 0;
+  for (int i = 0; i < p.rows(); ++i) {
+    if (p(i, 2) >= cut) {
+      sum += p.row(i);
+      ++count;
+    }
   }
-  // Initial: centroids and RMS radii matched, orientation kept.
-  const Eigen::RowVector3d c_tmpl = template_positions.colwise().mean();
-  const Eigen::RowVector3d c_tgt = target.colwise().mean();
-  const double r_tmpl = std::sqrt(
-      (template_positions.rowwise() - c_tmpl).rowwise().squaredNorm().mean());
-  const double r_tgt =
-      std::sqrt((target.rowwise() - c_tgt).rowwise().squaredNorm().mean());
-  if (!(r_tgt > 0) || !(r_tmpl > 0)) {
-    return absl::InvalidArgumentError(
-        "alignment: a mesh has all its vertices at one point");
-  }
-  Similarity current;
-  current.scale = options.with_scale ? r_tmpl / r_tgt : 1.0;
-  current.translation = c_tmpl - current.scale * c_tgt;
+  return sum / std::max(count, 1);
+}
 
-  Positions y = current.Apply(target);
-  Positions closest, normals;
-  Eigen::VectorXd d2 = ClosestPoints(tree, y, &closest, &normals);
-  double rms = std::sqrt(d2.mean());
-  s.initial_rms_mm = rms;
-  s.final_rms_mm = rms;
+// Millimetres per target unit from the two meshes' sizes: mm, cm or m,
+// whichever puts the target's bounding-box diagonal nearest 1.5 times the
+// template's (a head or a bust around a face mask; it accepts 0.5 to 4.7
+// times). Units a factor 10 apart are told apart this way; inches (2.54 cm)
+// are not, and must be given.
+double DetectUnits(double template_diagonal_mm, double target_diagonal) {
+  double best = kMillimetre, best_error = 1e300;
+  for (double unit : {kMillimetre, kCentimetre, kMetre}) {
+    const double error = std::abs(
+        std::log(target_diagonal * unit / (1.5 * template_diagonal_mm)));
+    if (error < best_error) {
+      best = unit;
+      best_error = error;
+    }
+  }
+  return best;
+}
+
+struct IcpRun {
+  Similarity template_to_target;
+  double initial_rms_mm = 0, final_rms_mm = 0;
+  int iterations = 0;
+  bool converged = false;
+};
+
+// Closest target points of the moved template points; squared distances in
+// template millimetres (divided by the similarity's scale), and pair
+// weights: outliers and pairs whose normals face away get 0.
+Eigen::VectorXd TemplatePairs(const TriangleAabbTree& target_tree,
+                              const Similarity& x, const Positions& points,
+                              const Positions& normals,
+                              const AlignmentOptions& options, Positions* y,
+                              Positions* closest, Positions* closest_normals,
+                              Eigen::VectorXd* weights) {
+  *y = x.Apply(points);
+  Eigen::VectorXd d2 = ClosestPoints(target_tree, *y, closest, closest_normals);
+  d2 /= x.scale * x.scale;
+  *weights = InlierWeights(d2, options.outlier_factor);
+  const Positions n = x.Rotate(normals);
+  for (int i = 0; i < d2.size(); ++i) {
+    if (n.row(i).dot(closest_normals->row(i)) < 0) (*weights)[i] = 0;
+  }
+  if (weights->sum() < 7) weights->setOnes();
+  return d2;
+}
+
+double WeightedRms(const Eigen::VectorXd& d2, const Eigen::VectorXd& w) {
+  return std::sqrt(w.dot(d2) / std::max(w.sum(), 1e-300));
+}
+
+// ICP of the template points onto the target surface from `start`; the
+// similarity's scale stays within max_proportion of 1 / unit.
+IcpRun RunIcp(const TriangleAabbTree& target_tree, const Positions& points,
+              const Positions& normals, const Similarity& start, double unit_mm,
+              const AlignmentOptions& options) {
+  IcpRun run;
+  run.template_to_target = start;
+  Positions y, closest, closest_normals;
+  Eigen::VectorXd w;
+  Eigen::VectorXd d2 = TemplatePairs(target_tree, start, points, normals,
+                                     options, &y, &closest, &closest_normals,
+                                     &w);
+  double rms = WeightedRms(d2, w);
+  run.initial_rms_mm = run.final_rms_mm = rms;
+  const double base = 1.0 / unit_mm;
+  Similarity current = start;
+  int still_count = 0;
   for (int it = 0; it < options.max_iterations; ++it) {
-    const Eigen::VectorXd w = InlierWeights(d2, options.outlier_factor);
     const Similarity next =
-        PointToPlaneStep(current, y, closest, normals, w, options);
+        PointToPlaneStep(current, y, closest, closest_normals, w, options);
+    const double proportion = next.scale / base;
     if (!next.rotation.allFinite() || !std::isfinite(next.scale) ||
-        !(next.scale > 0) ||
+        !(proportion * options.max_proportion >= 1) ||
+        !(proportion <= options.max_proportion) ||
         RotationAngleDegrees(next.rotation) > options.max_rotation_degrees) {
-      break;  // diverging: keep the last good alignment
+      break;  // diverging or out of range: keep the last good alignment
     }
-    Positions next_y = next.Apply(target);
-    Positions next_closest, next_normals;
+    Positions next_y, next_closest, next_normals;
+    Eigen::VectorXd next_w;
     const Eigen::VectorXd next_d2 =
-        ClosestPoints(tree, next_y, &next_closest, &next_normals);
-    const double next_rms = std::sqrt(next_d2.mean());
-    s.iterations = it + 1;
-    if (!(next_rms <= rms)) {
-      s.converged = true;  // no further improvement
-      break;
-    }
-    const double gain = rms - next_rms;
+        TemplatePairs(target_tree, next, points, normals, options, &next_y,
+                      &next_closest, &next_normals, &next_w);
+    const double next_rms = WeightedRms(next_d2, next_w);
+    run.iterations = it + 1;
+    // Point-to-plane steps need not lower the closest-point RMS every time
+    // (pairs change, outliers come and go): keep going, remember the best,
+    // stop when the RMS has stopped moving.
+    const bool still = std::abs(rms - next_rms) < options.tolerance_mm;
     current = next;
     y = std::move(next_y);
     closest = std::move(next_closest);
-    normals = std::move(next_normals);
-    d2 = next_d2;
+    closest_normals = std::move(next_normals);
+    w = std::move(next_w);
     rms = next_rms;
-    s.final_rms_mm = rms;
-    if (gain < options.tolerance_mm) {
-      s.converged = true;
+    if (rms < run.final_rms_mm) {
+      run.template_to_target = current;
+      run.final_rms_mm = rms;
+    }
+    if (still && ++still_count >= 2) {
+      run.converged = true;
       break;
     }
+    if (!still) still_count = 0;
   }
-  return current;
+  return run;
 }
 
 absl::Status BuildTemplateTree(const Positions& template_positions,
@@ -309,32 +404,205 @@ absl::Status BuildTemplateTree(const Positions& template_positions,
 
 }  // namespace
 
-absl::StatusOr<Similarity> AlignToTemplate(const Positions& template_positions,
-                                           const Triangles& template_triangles,
-                                           const Positions& target,
-                                           const AlignmentOptions& options,
-                                           AlignmentSummary* summary) {
-  if (FindNonFinite(template_positions).first >= 0 ||
-      FindNonFinite(target).first >= 0) {
-    return absl::InvalidArgumentError("alignment: non-finite coordinates");
+absl::StatusOr<Alignment> AlignToTemplate(const Positions& template_positions,
+                                          const Triangles& template_triangles,
+                                          const Positions& target_positions,
+                                          const Triangles& target_triangles,
+                                          const AlignmentOptions& options,
+                                          AlignmentSummary* summary) {
+  NFDT_RETURN_IF_ERROR(options.Validate());
+  AlignmentSummary local;
+  AlignmentSummary& s = summary ? *summary : local;
+  s = AlignmentSummary();
+  if (FindNonFinite(template_positions).first >= 0) {
+    return absl::InvalidArgumentError(
+        "alignment: template neutral has a non-finite coordinate");
   }
-  TriangleAabbTree tree;
-  NFDT_RETURN_IF_ERROR(
-      BuildTemplateTree(template_positions, template_triangles, &tree));
-  return AlignWithTree(tree, template_positions, target, options, summary);
+  if (FindNonFinite(target_positions).first >= 0) {
+    return absl::InvalidArgumentError(
+        "alignment: target neutral has a non-finite coordinate");
+  }
+  if (template_positions.rows() < 3 || target_positions.rows() < 3) {
+    return absl::InvalidArgumentError(
+        "alignment: a mesh has fewer than 3 vertices");
+  }
+  if (!(ComputeBounds(template_positions).diagonal() > 0) ||
+      !(ComputeBounds(target_positions).diagonal() > 0)) {
+    return absl::InvalidArgumentError(
+        "alignment: a mesh has all its vertices at one point");
+  }
+  for (int t = 0; t < target_triangles.rows(); ++t) {
+    for (int k = 0; k < 3; ++k) {
+      const int v = target_triangles(t, k);
+      if (v < 0 || v >= target_positions.rows()) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "target neutral: triangle ", t, " has vertex ", v, " out of range"));
+      }
+    }
+  }
+  TriangleAabbTree target_tree;
+  target_tree.Build(target_positions, target_triangles, 0.0);
+  if (target_tree.num_triangles() == 0) {
+    return absl::InvalidArgumentError(
+        "target neutral: no triangle of non-zero area (the alignment needs "
+        "its surface)");
+  }
+  // The template's points (a strided subset) and normals.
+  const Positions all_normals =
+      VertexNormals(template_positions, template_triangles);
+  const int n = static_cast<int>(template_positions.rows());
+  const int stride = std::max(1, (n + options.max_points - 1) /
+                                     options.max_points);
+  std::vector<int> picked;
+  for (int i = 0; i < n; i += stride) {
+    if (all_normals.row(i).squaredNorm() > 0) picked.push_back(i);
+  }
+  if (picked.size() < 3) {
+    return absl::InvalidArgumentError(
+        "template neutral: fewer than 3 vertices on non-degenerate faces");
+  }
+  Positions points(picked.size(), 3), normals(picked.size(), 3);
+  for (size_t k = 0; k < picked.size(); ++k) {
+    points.row(k) = template_positions.row(picked[k]);
+    normals.row(k) = all_normals.row(picked[k]);
+  }
+  std::vector<double> units = {options.target_unit_mm};
+  if (options.target_unit_mm == 0) {
+    units = {DetectUnits(ComputeBounds(template_positions).diagonal(),
+                         ComputeBounds(target_positions).diagonal())};
+  }
+  AlignmentOptions icp_options = options;
+  if (!options.with_scale) icp_options.max_proportion = 1.0;
+  const Eigen::RowVector3d c_tmpl = template_positions.colwise().mean();
+  const Eigen::RowVector3d front_tmpl = FrontPoint(template_positions);
+  const Eigen::RowVector3d c_tgt = target_positions.colwise().mean();
+  const Eigen::RowVector3d front_tgt = FrontPoint(target_positions);
+  IcpRun best;
+  double best_unit = 0;
+  bool found = false;
+  for (double unit : units) {
+    for (int start = 0; start < 2; ++start) {
+      Similarity x;  // template (mm) -> target (its units)
+      x.scale = 1.0 / unit;
+      const Eigen::RowVector3d from = start == 0 ? front_tmpl : c_tmpl;
+      const Eigen::RowVector3d to = start == 0 ? front_tgt : c_tgt;
+      x.translation = to - x.scale * from;
+      IcpRun run =
+          RunIcp(target_tree, points, normals, x, unit, icp_options);
+      ++s.starts;
+      if (!found || run.final_rms_mm < best.final_rms_mm) {
+        best = run;
+        best_unit = unit;
+        found = true;
+      }
+    }
+  }
+  s.iterations = best.iterations;
+  s.initial_rms_mm = best.initial_rms_mm;
+  s.final_rms_mm = best.final_rms_mm;
+  s.converged = best.converged;
+  s.target_unit_mm = best_unit;
+  s.proportion = best.template_to_target.scale * best_unit;
+  Alignment out;
+  out.target_unit_mm = best_unit;
+  out.target_to_template = best.template_to_target.Inverse();
+  // At its own size: units and rotation of the inverse, translated so that
+  // the template's centroid and its image agree.
+  const Similarity& x = best.template_to_target;
+  out.placement.scale = best_unit;
+  out.placement.rotation = x.rotation.transpose();
+  out.placement.translation =
+      c_tmpl - best_unit * x.Apply(c_tmpl) * x.rotation;
+  return out;
 }
 
 absl::Status CorrespondenceOptions::Validate() const {
   NFDT_RETURN_IF_ERROR(alignment.Validate());
+  if (!(part_distance_mm > 0) || !(full_coverage_mm >= 0) ||
+      !(zero_coverage_mm > full_coverage_mm) ||
+      !std::isfinite(zero_coverage_mm)) {
+    return absl::InvalidArgumentError(
+        "correspondence: need part_distance_mm > 0 and 0 <= "
+        "full_coverage_mm < zero_coverage_mm (finite)");
+  }
+  if (!(part_max_normal_degrees > 0 && part_max_normal_degrees <= 180)) {
+    return absl::InvalidArgumentError(
+        "correspondence: part_max_normal_degrees must be in (0, 180]");
+  }
+  if (!(part_min_fraction >= 0 && part_min_fraction <= 1) ||
+      !(part_min_template_fraction >= 0)) {
+    return absl::InvalidArgumentError(
+        "correspondence: part_min_fraction must be in [0, 1] and "
+        "part_min_template_fraction >= 0");
+  }
   return fitting.Validate();
 }
 
 std::string CorrespondenceSummary::BriefReport() const {
   return absl::StrFormat(
-      "%s; %s; closest-point distance mean %.3f, max %.3f mm",
-      alignment.BriefReport(), fit.BriefReport(), mean_distance_mm,
-      max_distance_mm);
+      "%s; %s; %d of %d parts covered (%d vertices); closest-point distance "
+      "mean %.3f, max %.3f mm",
+      alignment.BriefReport(), fit.BriefReport(), parts_covered, parts,
+      covered_vertices, mean_distance_mm, max_distance_mm);
 }
+
+namespace {
+
+// Per-vertex area (a third of each adjacent triangle's), #V.
+Eigen::VectorXd VertexAreas(const Positions& p, const Triangles& triangles) {
+  Eigen::VectorXd area = Eigen::VectorXd::Zero(p.rows());
+  for (int t = 0; t < triangles.rows(); ++t) {
+    const Eigen::RowVector3d e1 = p.row(triangles(t, 1)) - p.row(triangles(t, 0));
+    const Eigen::RowVector3d e2 = p.row(triangles(t, 2)) - p.row(triangles(t, 0));
+    const double a = 0.5 * e1.cross(e2).norm() / 3.0;
+    for (int k = 0; k < 3; ++k) area[triangles(t, k)] += a;
+  }
+  return area;
+}
+
+// Which connected parts of the (aligned) target lie on the template: see
+// CorrespondenceOptions. Returns a flag per part.
+std::vector<bool> CoveredParts(const TriangleAabbTree& template_tree,
+                               double template_area, const Positions& aligned,
+                               const Triangles& target_triangles,
+                               const std::vector<int>& part, int num_parts,
+                               const CorrespondenceOptions& options) {
+  const int n = static_cast<int>(aligned.rows());
+  const Positions normals = VertexNormals(aligned, target_triangles);
+  const Eigen::VectorXd area = VertexAreas(aligned, target_triangles);
+  const double cos_max =
+      std::cos(options.part_max_normal_degrees * M_PI / 180.0);
+  std::vector<char> near(n, 0);
+  ParallelFor(0, n, [&](int i) {
+    const TriangleAabbTree::Hit hit =
+        template_tree.Closest(aligned.row(i).transpose());
+    near[i] = hit.squared_distance <=
+                  options.part_distance_mm * options.part_distance_mm &&
+              normals.row(i).dot(hit.normal.transpose()) >= cos_max;
+  });
+  std::vector<double> total(num_parts, 0), covered(num_parts, 0);
+  for (int i = 0; i < n; ++i) {
+    total[part[i]] += area[i];
+    if (near[i]) covered[part[i]] += area[i];
+  }
+  std::vector<bool> keep(num_parts);
+  for (int k = 0; k < num_parts; ++k) {
+    keep[k] = total[k] > 0 &&
+              (covered[k] >= options.part_min_fraction * total[k] ||
+               covered[k] >= options.part_min_template_fraction * template_area);
+  }
+  return keep;
+}
+
+double Coverage(double distance_mm, const CorrespondenceOptions& options) {
+  if (distance_mm <= options.full_coverage_mm) return 1.0;
+  if (distance_mm >= options.zero_coverage_mm) return 0.0;
+  const double t = (distance_mm - options.full_coverage_mm) /
+                   (options.zero_coverage_mm - options.full_coverage_mm);
+  return 1.0 - t * t * (3.0 - 2.0 * t);  // smoothstep down
+}
+
+}  // namespace
 
 absl::StatusOr<Correspondence> ComputeCorrespondence(
     const Mesh& template_neutral, const Mesh& target_neutral,
@@ -360,19 +628,48 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
   CorrespondenceSummary local;
   CorrespondenceSummary& s = summary ? *summary : local;
   s = CorrespondenceSummary();
+  const Triangles target_triangles = Triangulate(target_neutral.faces);
   if (options.align) {
-    NFDT_ASSIGN_OR_RETURN(c.target_to_template,
-                          AlignWithTree(tree, template_neutral.positions,
-                                        target_neutral.positions,
-                                        options.alignment, &s.alignment));
+    NFDT_ASSIGN_OR_RETURN(
+        Alignment alignment,
+        AlignToTemplate(template_neutral.positions, c.template_triangles,
+                        target_neutral.positions, target_triangles,
+                        options.alignment, &s.alignment));
+    c.target_to_template = alignment.target_to_template;
+    c.placement = alignment.placement;
+    c.target_unit_mm = alignment.target_unit_mm;
   }
   const Positions aligned =
       c.target_to_template.Apply(target_neutral.positions);
+  const int n = target_neutral.num_vertices();
+
+  // The target's parts the template covers; only they pull the fit.
+  const std::vector<int> part =
+      ConnectedComponents(n, target_neutral.faces, &s.parts);
+  const double template_area =
+      VertexAreas(template_neutral.positions, c.template_triangles).sum();
+  const std::vector<bool> kept =
+      CoveredParts(tree, template_area, aligned, target_triangles, part,
+                   s.parts, options);
+  for (bool k : kept) s.parts_covered += k;
+  if (s.parts_covered == 0) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "target neutral: no part of it lies on the template's face after "
+        "alignment (", s.alignment.BriefReport(),
+        "); is it a face, facing +z with +y up, in the units given?"));
+  }
+  PolygonFaces kept_faces;
+  for (int f = 0; f < target_neutral.faces.num_faces(); ++f) {
+    const int32_t* face = target_neutral.faces.face(f);
+    if (kept[part[face[0]]])
+      kept_faces.Add(face, target_neutral.faces.arity(f));
+  }
+
   Positions fitted_template;
   if (options.fit) {
     NFDT_ASSIGN_OR_RETURN(
         fitted_template,
-        FitTemplateToSurface(template_neutral, aligned, target_neutral.faces,
+        FitTemplateToSurface(template_neutral, aligned, kept_faces,
                              options.fitting, &s.fit));
     // Same triangles, fitted positions: the barycentric coordinates found on
     // the fitted surface name points of the template.
@@ -380,10 +677,10 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
     NFDT_RETURN_IF_ERROR(
         BuildTemplateTree(fitted_template, c.template_triangles, &tree));
   }
-  const int n = target_neutral.num_vertices();
   c.triangle.assign(n, -1);
   c.barycentric.resize(n, 3);
   c.distance_mm.resize(n);
+  c.coverage.resize(n);
   // A vertex on a border of the target (a lip of a closed mouth slit, an
   // eyelid) is as close to the template's other lip as to its own: its
   // triangle is found from a point half-way to the mean of its neighbours
@@ -415,10 +712,32 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
     c.triangle[i] = hit.triangle;
     c.barycentric.row(i) = hit.barycentric.transpose();
     c.distance_mm[i] = std::sqrt(hit.squared_distance);
+    c.coverage[i] = kept[part[i]] ? Coverage(c.distance_mm[i], options) : 0.0;
   });
+  for (int i = 0; i < n; ++i) s.covered_vertices += c.coverage[i] > 0;
   s.mean_distance_mm = c.distance_mm.mean();
   s.max_distance_mm = c.distance_mm.maxCoeff();
   return c;
+}
+
+std::vector<int> Correspondence::CoveredVertices() const {
+  std::vector<int> out;
+  for (int i = 0; i < num_target_vertices(); ++i) {
+    if (coverage.size() == 0 || coverage[i] > 0) out.push_back(i);
+  }
+  return out;
+}
+
+absl::StatusOr<Positions> Correspondence::ToTargetDisplacements(
+    const Positions& template_frame_displacements) const {
+  if (template_frame_displacements.rows() != num_target_vertices()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "correspondence: ", template_frame_displacements.rows(),
+        " displacements for ", num_target_vertices(), " target vertices"));
+  }
+  Positions out = placement.Inverse().ApplyLinear(template_frame_displacements);
+  if (coverage.size() == out.rows()) out.array().colwise() *= coverage.array();
+  return out;
 }
 
 namespace {

@@ -33,8 +33,10 @@ struct Similarity {
 
   Positions Apply(const Positions& positions) const;
   Eigen::RowVector3d Apply(const Eigen::RowVector3d& point) const;
-  // Rotation only (no scale, no translation): for displacement vectors.
+  // Rotation only (no scale, no translation).
   Positions Rotate(const Positions& vectors) const;
+  // Scale and rotation (no translation): for displacement vectors.
+  Positions ApplyLinear(const Positions& vectors) const;
   Similarity Inverse() const;
 };
 
@@ -47,45 +49,89 @@ absl::StatusOr<Similarity> FitSimilarity(const Positions& source,
                                          const Eigen::VectorXd& weights = {},
                                          bool with_scale = true);
 
+// Units of a target mesh file: OBJ carries none, and DCCs default to
+// centimetres (Maya), metres (Blender, glTF) or inches. Millimetres per unit.
+inline constexpr double kMillimetre = 1.0;
+inline constexpr double kCentimetre = 10.0;
+inline constexpr double kInch = 25.4;
+inline constexpr double kMetre = 1000.0;
+// "mm", "cm", "in", "m" -> millimetres per unit; "auto" -> 0 (detected).
+// INVALID_ARGUMENT naming the accepted spellings otherwise.
+absl::StatusOr<double> ParseUnits(const std::string& name);
+// The inverse for reports: "mm", "cm", "in", "m" or "x<factor> mm".
+std::string UnitsName(double unit_mm);
+
 struct AlignmentOptions {
-  // Iterations of closest-point similarity fitting (ICP) after the initial
-  // alignment of centroids and RMS radii. 0: initial alignment only.
+  // Millimetres per target unit (kCentimetre for a head modelled in cm...);
+  // 0: mm, cm or m, whichever makes the target's bounding box 0.5 to 4.7
+  // times the template's (a face, a head, a bust). Inches are too close to
+  // centimetres to tell from size: give them.
+  double target_unit_mm = 0;
+  // Iterations of closest-point similarity fitting (ICP) from each start.
+  // 0: initial placement only.
   int max_iterations = 30;
   // Stop when the RMS closest-point distance improves by less than this (mm,
   // measured in the template frame).
   double tolerance_mm = 1e-4;
-  bool with_scale = true;     // false: rigid alignment (target units trusted)
+  // Besides the units, the template may be scaled onto the target by up to
+  // this factor either way (two people's faces differ in size; the
+  // correspondence wants the features to meet). false: rigid.
+  bool with_scale = true;
+  double max_proportion = 1.6;
   bool with_rotation = true;  // false: translation (+ scale) only
-  // Closest-point pairs farther than this multiple of the median pair
-  // distance are dropped from each fit (robust to parts the template lacks:
-  // a creature's horns, a neck cut lower). <= 0: keep all.
+  // The pairs are template points to their closest target points, so a
+  // target with parts the template lacks (a whole head, a neck, eyes, teeth)
+  // pairs its face with the template's and the rest with nothing. Pairs
+  // farther than this multiple of the median pair distance, or whose normals
+  // face away from each other, are dropped from each fit. <= 0: keep all.
   double outlier_factor = 3.0;
-  // Largest rotation accepted in one fit (degrees) before ICP is judged to be
+  // Largest rotation accepted (degrees) before ICP is judged to be
   // diverging; the meshes are expected in roughly the same orientation
   // (face front along +z, up +y, as assets are delivered).
   double max_rotation_degrees = 45.0;
+  // At most this many template vertices (evenly strided) take part in ICP.
+  int max_points = 4000;
 
   absl::Status Validate() const;
 };
 
 struct AlignmentSummary {
-  int iterations = 0;
+  int iterations = 0;         // ICP iterations of the chosen start
+  int starts = 0;             // initial placements tried
   double initial_rms_mm = 0;  // RMS closest-point distance before ICP
-  double final_rms_mm = 0;    // after
+  double final_rms_mm = 0;    // after (inlier pairs, template millimetres)
   bool converged = false;
+  double target_unit_mm = 1;  // the units used (given or detected)
+  double proportion = 1;      // size of the target's face / the template's
   std::string BriefReport() const;
 };
 
-// Similarity taking `target` (#Vtarget by 3) into the frame of the template
-// surface (template positions + triangles). Robust to different proportions:
-// starts from matching centroids and RMS radii, then alternates closest
-// points on the template surface and a point-to-plane Gauss-Newton step for
-// the similarity (rotation, translation, scale), outliers trimmed.
-absl::StatusOr<Similarity> AlignToTemplate(const Positions& template_positions,
-                                           const Triangles& template_triangles,
-                                           const Positions& target,
-                                           const AlignmentOptions& options,
-                                           AlignmentSummary* summary = nullptr);
+// Where a target sits relative to the template.
+struct Alignment {
+  // Target (in its own units) into the template frame with the template's
+  // proportions: the pose the surface correspondence is found in.
+  Similarity target_to_template;
+  // Target into the template frame at its own size (units, rotation and
+  // translation; no proportional scale): what the network sees, since a
+  // face's size is part of its identity. Agrees with target_to_template at
+  // the template's centroid.
+  Similarity placement;
+  double target_unit_mm = 1;
+};
+
+// Aligns `target` (positions #Vtarget by 3 in its own units, triangles) to
+// the template surface (positions in millimetres, triangles). Starts from
+// the orientation as delivered, with centroids and with front-most points
+// (nose tips) matched, then alternates closest
+// target points of template vertices and a point-to-plane Gauss-Newton step
+// of the similarity, outliers trimmed; the start with the smallest residual
+// wins. INVALID_ARGUMENT on a degenerate mesh or bad options.
+absl::StatusOr<Alignment> AlignToTemplate(const Positions& template_positions,
+                                          const Triangles& template_triangles,
+                                          const Positions& target_positions,
+                                          const Triangles& target_triangles,
+                                          const AlignmentOptions& options,
+                                          AlignmentSummary* summary = nullptr);
 
 struct CorrespondenceOptions {
   bool align = true;  // false: target already in the template frame
@@ -95,12 +141,29 @@ struct CorrespondenceOptions {
   // surface is, millimetres off between two people.
   bool fit = true;
   FitOptions fitting;
+  // Which target vertices the template's face covers (Correspondence::
+  // coverage). A connected part of the target takes part when at least
+  // `part_min_fraction` of its area, or `part_min_template_fraction` of the
+  // template's area, lies within `part_distance_mm` of the aligned template
+  // with normals within `part_max_normal_degrees`: a head's face does, its
+  // eyeballs, teeth and tongue do not. Within a part, coverage is 1 up to
+  // `full_coverage_mm` from the fitted template and falls smoothly to 0 at
+  // `zero_coverage_mm` (the back of a head, a neck: they do not move).
+  double part_distance_mm = 8.0;
+  double part_max_normal_degrees = 60.0;
+  double part_min_fraction = 0.5;
+  double part_min_template_fraction = 0.25;
+  double full_coverage_mm = 2.0;
+  double zero_coverage_mm = 8.0;
   absl::Status Validate() const;
 };
 
 struct CorrespondenceSummary {
   AlignmentSummary alignment;
   FitSummary fit;
+  int parts = 0;             // connected parts of the target
+  int parts_covered = 0;     // of them, taking part
+  int covered_vertices = 0;  // target vertices with coverage > 0
   // Closest-point distance to the (fitted) template, template frame.
   double mean_distance_mm = 0;
   double max_distance_mm = 0;
@@ -111,13 +174,29 @@ struct CorrespondenceSummary {
 // surface after alignment. Plain data: safe to copy, cache and share.
 struct Correspondence {
   int num_template_vertices = 0;
-  Similarity target_to_template;  // the alignment used
+  Similarity target_to_template;  // the alignment used (Alignment)
+  Similarity placement;           // the target at its own size (Alignment)
+  double target_unit_mm = 1;      // millimetres per target unit
   Triangles template_triangles;   // #T by 3, the triangulated template faces
   std::vector<int> triangle;      // #Vtarget: index into template_triangles
   // #Vtarget by 3 barycentric coordinates (>= 0, sum 1) of the closest point
   // within its triangle, weights of the triangle's three corners in order.
   Positions barycentric;
   Eigen::VectorXd distance_mm;  // #Vtarget distance to the fitted template
+  // #Vtarget in [0, 1]: how much of the template's motion a target vertex
+  // takes (0 for parts the template lacks: eyeballs, teeth, the back of a
+  // head). See CorrespondenceOptions.
+  Eigen::VectorXd coverage;
+
+  // Indices of the target vertices with coverage > 0, ascending (all when
+  // coverage is empty).
+  std::vector<int> CoveredVertices() const;
+  // Template-frame displacements (#Vtarget by 3, template millimetres) into
+  // the target's frame and units, scaled by coverage: rotation undone,
+  // millimetres divided by target_unit_mm. INVALID_ARGUMENT on a row count
+  // other than #Vtarget.
+  absl::StatusOr<Positions> ToTargetDisplacements(
+      const Positions& template_frame_displacements) const;
 
   int num_target_vertices() const { return static_cast<int>(triangle.size()); }
 

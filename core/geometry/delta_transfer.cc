@@ -77,8 +77,6 @@ absl::StatusOr<std::vector<Positions>> DeltaTransfer(
   NFDT_RETURN_IF_ERROR(CheckFrames(template_neutral, template_frames));
   std::vector<Positions> out(template_frames.size());
   std::vector<absl::Status> status(template_frames.size());
-  // Template-frame displacement d maps to R^T d in the target frame.
-  const Similarity to_target = correspondence.target_to_template.Inverse();
   ParallelFor(0, static_cast<int>(template_frames.size()), [&](int f) {
     absl::StatusOr<Positions> d = correspondence.InterpolatePositions(
         template_frames[f] - template_neutral);
@@ -86,7 +84,12 @@ absl::StatusOr<std::vector<Positions>> DeltaTransfer(
       status[f] = d.status();
       return;
     }
-    out[f] = target_neutral + to_target.Rotate(*d);
+    absl::StatusOr<Positions> moved = correspondence.ToTargetDisplacements(*d);
+    if (!moved.ok()) {
+      status[f] = moved.status();
+      return;
+    }
+    out[f] = target_neutral + *moved;
   });
   for (const absl::Status& s : status) NFDT_RETURN_IF_ERROR(s);
   return out;

@@ -22,9 +22,10 @@ absl::StatusOr<std::vector<Positions>> DeltaTransfer(
     const Positions& target_neutral);
 
 // Any topology: template displacements (#Vtemplate by 3) are interpolated at
-// the target's corresponding surface points and rotated back from the
-// template frame into the target's (the alignment's rotation is undone; its
-// scale is not applied, displacements stay in template millimetres).
+// the target's corresponding surface points and carried back from the
+// template frame into the target's (Correspondence::ToTargetDisplacements:
+// rotation undone, millimetres into the target's units, parts the template
+// does not cover left still; the face's proportions are not applied).
 // target_neutral: #Vtarget by 3, matching correspondence.num_target_vertices.
 absl::StatusOr<std::vector<Positions>> DeltaTransfer(
     const Correspondence& correspondence, const Positions& template_neutral,

@@ -1,5 +1,6 @@
 #include "core/nn/engine.h"
 
+#include <cmath>
 #include <list>
 #include <mutex>
 #include <unordered_map>
@@ -36,14 +37,34 @@ const char* const kAxis[3] = {"x", "y", "z"};
 // What a registered target keeps: its neutral, the template neutral at its
 // vertices, the correspondence (absent for the template's own topology) and
 // the target encoding on the device.
+// Another topology runs the network on the target vertices the template
+// covers only (`tokens`), placed in the template frame at their own size.
 struct Target {
   Mesh neutral;
   bool same_topology = true;
-  Correspondence correspondence;
-  Positions template_at_target;  // #Vtarget by 3, mm
-  torch::Tensor code;            // [1, #Vtarget, D] on the device
+  Correspondence correspondence;  // all target vertices
+  Correspondence at_tokens;       // its rows of `tokens`
+  std::vector<int> tokens;        // target vertices the network sees
+  Positions template_at_tokens;   // #tokens by 3, mm
+  torch::Tensor code;             // [1, #tokens, D] on the device
+  std::string report;             // how it was registered
   int64_t bytes = 0;
 };
+
+// The rows `rows` of a correspondence (plain data).
+Correspondence SelectRows(const Correspondence& c,
+                          const std::vector<int>& rows) {
+  Correspondence out;
+  out.num_template_vertices = c.num_template_vertices;
+  out.template_triangles = c.template_triangles;
+  out.triangle.resize(rows.size());
+  out.barycentric.resize(static_cast<Eigen::Index>(rows.size()), 3);
+  for (size_t k = 0; k < rows.size(); ++k) {
+    out.triangle[k] = c.triangle[rows[k]];
+    out.barycentric.row(static_cast<Eigen::Index>(k)) = c.barycentric.row(rows[k]);
+  }
+  return out;
+}
 
 class TorchEngine : public Engine {
  public:
@@ -74,8 +95,22 @@ class TorchEngine : public Engine {
   const ModelInfo& info() const override { return info_; }
   const Rig& template_rig() const override { return model_.template_rig; }
 
-  absl::StatusOr<std::string> RegisterTarget(const Mesh& neutral) override {
-    const std::string id = HashToHex(ContentHash(neutral));
+  absl::StatusOr<std::string> RegisterTarget(
+      const Mesh& neutral, const TargetOptions& target_options) override {
+    if (!(target_options.unit_mm >= 0) ||
+        !std::isfinite(target_options.unit_mm)) {
+      return absl::InvalidArgumentError(
+          "target units: must be finite and >= 0 (0: detect)");
+    }
+    // The content hash; given units are part of what was registered.
+    uint64_t key = ContentHash(neutral);
+    if (target_options.unit_mm != 0) {
+      Hasher h;
+      h.AddValue(key);
+      h.AddValue(target_options.unit_mm);
+      key = h.digest();
+    }
+    const std::string id = HashToHex(key);
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (Touch(id) != nullptr) return id;
@@ -91,21 +126,37 @@ class TorchEngine : public Engine {
         neutral.num_vertices() == tmpl.num_vertices() &&
         TopologyHash(neutral.num_vertices(), neutral.faces) ==
             model_.template_topology;
+    Positions placed;  // the target's tokens in the template frame, mm
     if (target->same_topology) {
-      target->template_at_target = tmpl.positions;
+      target->template_at_tokens = tmpl.positions;
+      placed = neutral.positions;
+      target->report = "the template's topology: no correspondence";
     } else {
       if (neutral.num_faces() == 0)
         return absl::InvalidArgumentError(
             "target neutral: a target of another topology needs faces for "
             "the surface correspondence");
+      CorrespondenceOptions options;
+      options.alignment.target_unit_mm = target_options.unit_mm;
+      CorrespondenceSummary summary;
       NFDT_ASSIGN_OR_RETURN(target->correspondence,
-                            ComputeCorrespondence(tmpl, neutral, {}));
+                            ComputeCorrespondence(tmpl, neutral, options,
+                                                  &summary));
+      target->report = summary.BriefReport();
+      target->tokens = target->correspondence.CoveredVertices();
+      target->at_tokens = SelectRows(target->correspondence, target->tokens);
       NFDT_ASSIGN_OR_RETURN(
-          target->template_at_target,
-          target->correspondence.InterpolatePositions(tmpl.positions));
+          target->template_at_tokens,
+          target->at_tokens.InterpolatePositions(tmpl.positions));
+      const Positions all_placed =
+          target->correspondence.placement.Apply(neutral.positions);
+      placed.resize(static_cast<Eigen::Index>(target->tokens.size()), 3);
+      for (size_t k = 0; k < target->tokens.size(); ++k)
+        placed.row(static_cast<Eigen::Index>(k)) =
+            all_placed.row(target->tokens[k]);
     }
-    FeaturesF features = nn::TargetFeatures(model_.config, neutral.positions,
-                                            target->template_at_target);
+    FeaturesF features =
+        nn::TargetFeatures(model_.config, placed, target->template_at_tokens);
     NFDT_RETURN_IF_ERROR(nn::CatchTorch("encoding the target", [&] {
       torch::NoGradGuard no_grad;
       torch::Tensor f =
@@ -117,8 +168,9 @@ class TorchEngine : public Engine {
       if (device_.is_cpu()) target->code = target->code.clone();
     }));
     target->bytes = target->code.numel() * 4 +
-                    neutral.positions.size() * 8 * 2 +
-                    target->correspondence.barycentric.size() * 12;
+                    neutral.positions.size() * 8 +
+                    target->template_at_tokens.size() * 8 +
+                    target->correspondence.barycentric.size() * 12 * 2;
     std::lock_guard<std::mutex> lock(mutex_);
     if (Touch(id) == nullptr) {
       lru_.push_front(id);
@@ -127,6 +179,14 @@ class TorchEngine : public Engine {
       Evict(id);
     }
     return id;
+  }
+
+  absl::StatusOr<std::string> TargetReport(
+      const std::string& target_id) const override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = targets_.find(target_id);
+    if (it == targets_.end()) return NotFound(target_id);
+    return it->second.target->report;
   }
 
   bool HasTarget(const std::string& target_id) const override {
@@ -164,7 +224,7 @@ class TorchEngine : public Engine {
             "frame ", f, ": vertex ", vertex, " coordinate ", kAxis[axis],
             " is not finite (", frame(vertex, axis), ")"));
     }
-    const int nt = target->neutral.num_vertices();
+    const int nt = static_cast<int>(target->template_at_tokens.rows());
     const double ds = model_.config.displacement_scale_mm;
     std::vector<Positions> out(template_frames.size());
     for (size_t begin = 0; begin < template_frames.size();
@@ -175,16 +235,15 @@ class TorchEngine : public Engine {
                                   nn::kFeatureChannels);
       for (int b = 0; b < count; ++b) {
         const Positions& frame = template_frames[begin + b];
-        Positions frame_at_target;
+        Positions frame_at_tokens;
         if (target->same_topology) {
-          frame_at_target = frame;
+          frame_at_tokens = frame;
         } else {
-          NFDT_ASSIGN_OR_RETURN(
-              frame_at_target,
-              target->correspondence.InterpolatePositions(frame));
+          NFDT_ASSIGN_OR_RETURN(frame_at_tokens,
+                                target->at_tokens.InterpolatePositions(frame));
         }
         FeaturesF f = nn::TemplateFeatures(
-            model_.config, target->template_at_target, frame_at_target);
+            model_.config, target->template_at_tokens, frame_at_tokens);
         std::copy(f.data(), f.data() + f.size(),
                   features.begin() +
                       static_cast<size_t>(b) * nt * nn::kFeatureChannels);
@@ -205,7 +264,15 @@ class TorchEngine : public Engine {
         Positions d(nt, 3);
         for (int64_t i = 0; i < d.size(); ++i)
           d.data()[i] = r[static_cast<int64_t>(b) * nt * 3 + i] * ds;
-        out[begin + b] = std::move(d);
+        if (target->same_topology) {
+          out[begin + b] = std::move(d);
+          continue;
+        }
+        // Back to every target vertex, its frame and units (uncovered: 0).
+        Positions all = Positions::Zero(target->neutral.num_vertices(), 3);
+        for (int k = 0; k < nt; ++k) all.row(target->tokens[k]) = d.row(k);
+        NFDT_ASSIGN_OR_RETURN(out[begin + b],
+                              target->correspondence.ToTargetDisplacements(all));
       }
     }
     return out;

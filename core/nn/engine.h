@@ -46,6 +46,14 @@ struct ModelInfo {
   double validation_error_mm = -1;
 };
 
+// How a target of another topology is read (see core/geometry/
+// correspondence.h).
+struct TargetOptions {
+  // Millimetres per unit of the target's coordinates (10: centimetres);
+  // 0: detected among mm, cm, in and m.
+  double unit_mm = 0;
+};
+
 class Engine {
  public:
   virtual ~Engine() = default;
@@ -60,9 +68,19 @@ class Engine {
 
   // Registers a target neutral of any topology (its encoding and the surface
   // correspondence to the template are computed once and cached). Returns the
-  // target id, the hex content hash of the neutral: registering the same mesh
-  // again returns the same id at no cost.
-  virtual absl::StatusOr<std::string> RegisterTarget(const Mesh& neutral) = 0;
+  // target id, the hex content hash of the neutral (and of the units, when
+  // given): registering the same mesh again returns the same id at no cost. A target of the template's topology is taken as it is (the
+  // template's frame and millimetres); another topology is aligned (units,
+  // pose), and only the parts the template's face covers move.
+  virtual absl::StatusOr<std::string> RegisterTarget(
+      const Mesh& neutral, const TargetOptions& options) = 0;
+  absl::StatusOr<std::string> RegisterTarget(const Mesh& neutral) {
+    return RegisterTarget(neutral, TargetOptions());
+  }
+  // How a registered target was read: its units, alignment, fit and the
+  // parts covered (one line, for logs and CLIs).
+  virtual absl::StatusOr<std::string> TargetReport(
+      const std::string& target_id) const = 0;
   virtual bool HasTarget(const std::string& target_id) const = 0;
   // The registered target's neutral (NOT_FOUND when evicted or unknown).
   virtual absl::StatusOr<Mesh> TargetNeutral(
@@ -70,7 +88,7 @@ class Engine {
 
   // Transfers template frames (each #Vtemplate by 3, millimetres) onto the
   // target. Returns the target displacements from its neutral (each
-  // #Vtarget by 3, millimetres). Thread-safe; frames are batched internally.
+  // #Vtarget by 3, in the target's frame and units). Thread-safe; frames are batched internally.
   virtual absl::StatusOr<std::vector<Positions>> Transfer(
       const std::string& target_id,
       const std::vector<Positions>& template_frames) = 0;

@@ -7,11 +7,13 @@
 
 #include "core/geometry/aabb_tree.h"
 #include "tests/geometry/test_meshes.h"
+#include "tests/testing/test_meshes.h"
 #include "tests/testing/status_matchers.h"
 
 namespace nfdt {
 namespace {
 
+using ::nfdt::testing::AppendPart;
 using ::nfdt::testing::BumpyGrid;
 using ::nfdt::testing::RotationXYZ;
 using ::nfdt::testing::SlitGrid;
@@ -99,10 +101,11 @@ TEST(AlignToTemplateTest, UndoesASimilarityOfTheSameSurface) {
   moved.translation << 30, 12, -40;
   const Positions target = moved.Apply(tmpl.positions);
   AlignmentSummary summary;
-  ASSERT_OK_AND_ASSIGN(Similarity s,
-                       AlignToTemplate(tmpl.positions, Triangulate(tmpl.faces),
-                                       target, AlignmentOptions(), &summary));
-  const Positions aligned = s.Apply(target);
+  ASSERT_OK_AND_ASSIGN(
+      Alignment a,
+      AlignToTemplate(tmpl.positions, Triangulate(tmpl.faces), target,
+                      Triangulate(tmpl.faces), AlignmentOptions(), &summary));
+  const Positions aligned = a.target_to_template.Apply(target);
   EXPECT_LT((aligned - tmpl.positions).rowwise().norm().maxCoeff(), 0.05)
       << summary.BriefReport();
   EXPECT_LT(summary.final_rms_mm, summary.initial_rms_mm);
@@ -194,6 +197,101 @@ Eigen::VectorXd JawErrors(const Mesh& tmpl, const Eigen::MatrixX2d& tmpl_uv,
 // Closed lips (the two sides of the slit coincide at rest): every target
 // vertex on the slit is as close to the template's upper lip as to its lower
 // one. Each must follow its own side, or the jaw drags the upper lip down.
+// A studio asset around the template's face: the same surface carrying on
+// 30 mm past the template's edge (a head going on to the ears and neck), an
+// eyeball behind it, a back-of-head shell, all in centimetres and turned as
+// a DCC might deliver it. The face must map as the bare surface does; what
+// the template lacks must not move.
+TEST(CorrespondenceTest, AStudioHeadInCentimetresMapsItsFaceAndLeavesTheRest) {
+  const Mesh tmpl = BumpyGrid(21);
+  Mesh head = BumpyGrid(41, 100.0, /*quads=*/false, -30, 130);
+  const int face_vertices = head.num_vertices();
+  Mesh eyeball = Sphere(8, 12, 6.0);
+  eyeball.positions.rowwise() += Eigen::RowVector3d(50, 60, -12);
+  const int eyeball_begin = head.num_vertices();
+  AppendPart(eyeball, &head);
+  Mesh shell = Sphere(10, 16, 80.0);
+  shell.positions.rowwise() += Eigen::RowVector3d(50, 50, -110);
+  AppendPart(shell, &head);
+  const Positions original = head.positions;  // mm, template frame
+  Similarity pose;  // mm -> the delivered centimetres
+  pose.scale = 0.1;
+  pose.rotation = RotationXYZ(0.12, -0.15, 0.06);
+  pose.translation << 3, -2, 5;
+  head.positions = pose.Apply(original);
+
+  CorrespondenceSummary summary;
+  ASSERT_OK_AND_ASSIGN(
+      Correspondence c,
+      ComputeCorrespondence(tmpl, head, CorrespondenceOptions(), &summary));
+  std::printf("%s\n", summary.BriefReport().c_str());
+  EXPECT_EQ(c.target_unit_mm, kCentimetre);
+  EXPECT_EQ(summary.parts, 3);
+  EXPECT_EQ(summary.parts_covered, 1);
+  // The placement undoes the pose (the face is the template's own size; ICP
+  // stops within about 0.1% of scale, 0.1 mm at 100 mm from the centre).
+  EXPECT_LT((c.placement.Apply(head.positions) - original)
+                .topRows(face_vertices)
+                .rowwise()
+                .norm()
+                .maxCoeff(),
+            0.2);
+
+  Eigen::MatrixXd field(tmpl.num_vertices(), 2);
+  field.col(0) = tmpl.positions.col(0) * 0.5 + tmpl.positions.col(2);
+  field.col(1) = tmpl.positions.col(1) - tmpl.positions.col(0);
+  ASSERT_OK_AND_ASSIGN(Eigen::MatrixXd carried, c.Interpolate(field));
+  int inside = 0, outside = 0;
+  for (int i = 0; i < head.num_vertices(); ++i) {
+    const double x = original(i, 0), y = original(i, 1);
+    const double beyond = std::max({-x, x - 100, -y, y - 100, 0.0});
+    if (i >= face_vertices) {
+      EXPECT_EQ(c.coverage[i], 0.0) << "vertex " << i << " of "
+                                    << (i >= eyeball_begin + eyeball.num_vertices()
+                                            ? "the shell"
+                                            : "the eyeball");
+    } else if (beyond == 0) {
+      ++inside;
+      EXPECT_EQ(c.coverage[i], 1.0) << "face vertex " << i;
+      EXPECT_NEAR(carried(i, 0), 0.5 * x + original(i, 2), 0.5);
+      EXPECT_NEAR(carried(i, 1), y - x, 0.5);
+    } else if (beyond > 8.5) {
+      ++outside;
+      EXPECT_EQ(c.coverage[i], 0.0) << "vertex " << i << ", " << beyond
+                                    << " mm past the template";
+    }
+  }
+  EXPECT_GT(inside, 500);
+  EXPECT_GT(outside, 500);
+
+  // A template-frame displacement comes back in the delivered frame and
+  // units: rotated, in centimetres, nothing for the uncovered parts.
+  Positions d = Positions::Zero(head.num_vertices(), 3);
+  d.rowwise() += Eigen::RowVector3d(1, 2, 3);
+  ASSERT_OK_AND_ASSIGN(Positions back, c.ToTargetDisplacements(d));
+  const Eigen::RowVector3d expected =
+      0.1 * Eigen::RowVector3d(1, 2, 3) * pose.rotation.transpose();
+  const int centre = 20 * 41 + 20;  // (50, 50) mm
+  EXPECT_LT((back.row(centre) - expected).norm(), 1e-3);
+  EXPECT_EQ(back.row(eyeball_begin).norm(), 0.0);
+
+  // The units may be given; wrong ones are refused where they are parsed.
+  CorrespondenceOptions given;
+  given.alignment.target_unit_mm = kCentimetre;
+  ASSERT_OK_AND_ASSIGN(Correspondence c2,
+                       ComputeCorrespondence(tmpl, head, given));
+  EXPECT_LT((c2.placement.Apply(head.positions) - original)
+                .topRows(face_vertices)
+                .rowwise()
+                .norm()
+                .maxCoeff(),
+            0.2);
+  EXPECT_THAT(ParseUnits("feet"), StatusIs(absl::StatusCode::kInvalidArgument,
+                                           HasSubstr("auto, mm, cm, in, m")));
+  ASSERT_OK_AND_ASSIGN(double inch, ParseUnits("in"));
+  EXPECT_EQ(inch, kInch);
+}
+
 TEST(CorrespondenceTest, LipsOfAClosedSlitFollowTheirOwnSide) {
   std::vector<bool> tmpl_lower, target_lower;
   Eigen::MatrixX2d tmpl_uv, target_uv;

@@ -11,13 +11,18 @@
 namespace nfdt::testing {
 
 // A bumpy open grid (n by n vertices, quads) over [0, size]^2 in x, y with a
-// smooth height field in z: face-like enough (curved, open boundary).
-inline Mesh BumpyGrid(int n, double size = 100.0, bool quads = true) {
+// smooth height field in z: face-like enough (curved, open boundary). With
+// lo < hi the same surface is sampled over [lo, hi]^2 instead (a larger or
+// smaller piece of it).
+inline Mesh BumpyGrid(int n, double size = 100.0, bool quads = true,
+                      double lo = 0, double hi = 0) {
+  if (!(lo < hi)) hi = lo + size;
   Mesh m;
   m.positions.resize(n * n, 3);
   for (int j = 0; j < n; ++j) {
     for (int i = 0; i < n; ++i) {
-      const double x = size * i / (n - 1), y = size * j / (n - 1);
+      const double x = lo + (hi - lo) * i / (n - 1),
+                   y = lo + (hi - lo) * j / (n - 1);
       const double z =
           10.0 * std::sin(x / size * 3.0) * std::cos(y / size * 2.0) +
           0.002 * (x - size / 2) * (x - size / 2);

@@ -13,12 +13,17 @@
 #include "core/nn/model_file.h"
 #include "gtest/gtest.h"
 #include "tests/testing/status_matchers.h"
+#include "tests/geometry/test_meshes.h"
 #include "tests/testing/test_meshes.h"
 
 namespace nfdt::nn {
 namespace {
 
+using ::nfdt::testing::AppendPart;
+using ::nfdt::testing::BumpyGrid;
 using ::nfdt::testing::GridPatch;
+using ::nfdt::testing::RotationXYZ;
+using ::nfdt::testing::Sphere;
 using ::nfdt::testing::StatusIs;
 using ::testing::HasSubstr;
 
@@ -447,12 +452,69 @@ TEST_F(EngineTest, AnotherTopologyGoesThroughCorrespondence) {
                        ComputeCorrespondence(rig_.neutral, target, {}));
   ASSERT_OK_AND_ASSIGN(Positions interpolated,
                        c.InterpolatePositions(frame - rig_.neutral.positions));
-  EXPECT_LT((out[0] - interpolated).cwiseAbs().maxCoeff(), 1e-3);
+  ASSERT_OK_AND_ASSIGN(Positions expected,
+                       c.ToTargetDisplacements(interpolated));
+  EXPECT_LT((out[0] - expected).cwiseAbs().maxCoeff(), 1e-3);
   const Positions field = Expression(target.positions, 5);
   EXPECT_LT((out[0] - field).cwiseAbs().maxCoeff(), 1.0);  // field is ~5 mm
   EXPECT_GT(out[0].cwiseAbs().maxCoeff(), 3.0);
   ASSERT_OK_AND_ASSIGN(Mesh back, engine_->TargetNeutral(id));
   EXPECT_EQ(back.num_vertices(), 169);
+}
+
+TEST_F(EngineTest, AStudioHeadInCentimetresMovesItsFaceAsTheBareFace) {
+  // An untrained network without the delta skip: its output depends on the
+  // target's encoding, so the face only comes out the same if the network
+  // sees the delivered head where it sees the bare face (units and pose
+  // undone), and the eyeball (not the template's) must not move.
+  // The fixture's Gaussian bump is round: ICP cannot tell its turn about z,
+  // a face can. A bumpy grid has no such symmetry.
+  Rig rig;
+  rig.neutral = BumpyGrid(9, 80.0);
+  rig.neutral.positions.rowwise() -= Eigen::RowVector3d(40, 40, 0);
+  rig.shapes.push_back(
+      {"jawOpen", rig.neutral.positions + Expression(rig.neutral.positions, 5)});
+  ModelConfig config = TinyConfig();
+  config.delta_skip = false;
+  const std::string path = TempPath("engine-random.nfdt");
+  ASSERT_OK(WriteUntrainedModel(path, config, rig).status());
+  EngineOptions eo;
+  eo.threads = 1;
+  ASSERT_OK_AND_ASSIGN(auto engine, Engine::Load(path, eo));
+  Mesh bare = BumpyGrid(14, 80.0, /*quads=*/false);
+  bare.positions.rowwise() -= Eigen::RowVector3d(40, 40, 0);
+  Mesh head = bare;
+  Mesh eyeball = Sphere(6, 10, 5.0);
+  eyeball.positions.rowwise() += Eigen::RowVector3d(0, 0, 2);
+  AppendPart(eyeball, &head);
+  Similarity pose;  // mm -> centimetres, turned
+  pose.scale = 0.1;
+  pose.rotation = RotationXYZ(0.1, 0.12, -0.05);
+  pose.translation << 2, 14, -3;
+  head.positions = pose.Apply(head.positions);
+  ASSERT_OK_AND_ASSIGN(std::string bare_id, engine->RegisterTarget(bare));
+  ASSERT_OK_AND_ASSIGN(std::string head_id, engine->RegisterTarget(head));
+  ASSERT_OK_AND_ASSIGN(std::string report, engine->TargetReport(head_id));
+  EXPECT_THAT(report, HasSubstr("units cm"));
+  EXPECT_THAT(report, HasSubstr("1 of 2 parts covered"));
+  const Positions frame = rig.shapes[0].positions;
+  ASSERT_OK_AND_ASSIGN(auto out_bare, engine->Transfer(bare_id, {frame}));
+  ASSERT_OK_AND_ASSIGN(auto out_head, engine->Transfer(head_id, {frame}));
+  ASSERT_EQ(out_head[0].rows(), head.num_vertices());
+  // Back into millimetres and the bare face's orientation.
+  const Positions face =
+      10.0 * out_head[0].topRows(bare.num_vertices()) * pose.rotation;
+  const double size = out_bare[0].cwiseAbs().maxCoeff();
+  EXPECT_GT(size, 0.1);
+  EXPECT_LT((face - out_bare[0]).cwiseAbs().maxCoeff(), 0.02 * size);
+  EXPECT_EQ(out_head[0].bottomRows(eyeball.num_vertices()).cwiseAbs().maxCoeff(),
+            0.0);
+  // The same head declared in centimetres is another registration.
+  TargetOptions cm;
+  cm.unit_mm = kCentimetre;
+  ASSERT_OK_AND_ASSIGN(std::string cm_id, engine->RegisterTarget(head, cm));
+  EXPECT_NE(cm_id, head_id);
+  EXPECT_EQ(cm_id.size(), 16u);
 }
 
 TEST_F(EngineTest, LruEvictsOldTargetsAndConcurrentTransfersAgree) {

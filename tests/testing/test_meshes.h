@@ -3,6 +3,7 @@
 #define NFDT_TESTS_TESTING_TEST_MESHES_H_
 
 #include <cmath>
+#include <vector>
 
 #include "core/geometry/mesh.h"
 
@@ -27,6 +28,21 @@ inline Mesh GridPatch(int n, double bump = 10) {
     }
   }
   return m;
+}
+
+// Appends `part` to `mesh` as another connected part (its vertices after
+// mesh's, its faces renumbered).
+inline void AppendPart(const Mesh& part, Mesh* mesh) {
+  const int base = mesh->num_vertices();
+  Positions p(base + part.num_vertices(), 3);
+  p << mesh->positions, part.positions;
+  mesh->positions = std::move(p);
+  for (int f = 0; f < part.faces.num_faces(); ++f) {
+    std::vector<int32_t> face(part.faces.face(f),
+                              part.faces.face(f) + part.faces.arity(f));
+    for (int32_t& v : face) v += base;
+    mesh->faces.Add(face.data(), static_cast<int>(face.size()));
+  }
 }
 
 }  // namespace nfdt::testing

@@ -4,7 +4,9 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/geometry/correspondence.h"
 #include "core/base/files.h"
 #include "core/io/mesh_io.h"
 #include "core/nn/engine.h"
@@ -14,11 +16,14 @@ namespace nfdt::tool {
 namespace {
 
 struct EngineFlags {
-  std::string model, target, device = "cpu";
+  std::string model, target, device = "cpu", units = "auto";
   int threads = 0, batch = 8;
   void Add(FlagSet& flags) {
     flags.String("model", &model, "model file (nfdt train)", true);
     flags.String("target", &target, "target neutral mesh (any topology)", true);
+    flags.String("target-units", &units,
+                 "units of the target's coordinates (another topology): auto, "
+                 "mm, cm, in or m; the output keeps them");
     flags.String("device", &device, "cpu, cuda or cuda:N");
     flags.Int("threads", &threads, "CPU threads (0: all)");
     flags.Int("batch", &batch, "frames per network batch");
@@ -28,6 +33,10 @@ struct EngineFlags {
 // Loads the engine and registers the target; prints what it does.
 absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
                                              Mesh* neutral, std::string* id) {
+  absl::StatusOr<double> unit_mm = ParseUnits(f.units);
+  if (!unit_mm.ok())
+    return absl::InvalidArgumentError(
+        absl::StrCat("--target-units: ", unit_mm.status().message()));
   EngineOptions eo;
   eo.device = f.device;
   eo.threads = f.threads;
@@ -37,9 +46,17 @@ absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
   absl::StatusOr<Mesh> mesh = ReadMesh(f.target);
   if (!mesh.ok()) return mesh.status();
   *neutral = *std::move(mesh);
-  absl::StatusOr<std::string> registered = (*engine)->RegisterTarget(*neutral);
-  if (!registered.ok()) return registered.status();
+  TargetOptions to;
+  to.unit_mm = *unit_mm;
+  absl::StatusOr<std::string> registered =
+      (*engine)->RegisterTarget(*neutral, to);
+  if (!registered.ok())
+    return absl::Status(registered.status().code(),
+                        absl::StrCat(f.target, ": ",
+                                     registered.status().message()));
   *id = *registered;
+  absl::StatusOr<std::string> report = (*engine)->TargetReport(*id);
+  if (report.ok()) std::printf("%s: %s\n", f.target.c_str(), report->c_str());
   return engine;
 }
 
