@@ -69,13 +69,16 @@ enum class Health { kServing, kNotServing, kUnknown };
 
 struct RetargetJob {
   Mesh target_neutral;  // sent inline (lossless Draco) on each stream
+  // Millimetres per unit of target_neutral (kCentimetre, ...; 0: the server
+  // detects mm, cm or m). Displacements come back in the same units.
+  double target_unit_mm = 0;
   // Frame indices to retarget, strictly increasing.
   std::vector<int64_t> indices;
   // Template positions (#Vtemplate by 3, millimetres) of a frame; called
   // again for frames re-sent after a failover.
   std::function<absl::StatusOr<Positions>(int64_t index)> frame;
-  // Receives each frame's target displacements (#Vtarget by 3, millimetres,
-  // from target_neutral) exactly once, in order within a chunk. With
+  // Receives each frame's target displacements (#Vtarget by 3, the target's
+  // units, from target_neutral) exactly once, in order within a chunk. With
   // streams > 1 it is called from several threads.
   std::function<absl::Status(int64_t index, const Positions& displacements)>
       sink;
@@ -102,12 +105,17 @@ class Client {
   absl::StatusOr<ServerInfo> GetInfo(bool include_template_neutral = false);
   // grpc.health.v1 of every server; kServing only when all serve.
   absl::StatusOr<Health> CheckHealth();
-  // Registers a neutral; returns its target id (idempotent).
-  absl::StatusOr<std::string> RegisterTarget(const Mesh& neutral);
+  // Registers a neutral (units as RetargetJob::target_unit_mm); returns its
+  // target id (idempotent) and, when `registration` is given, how the
+  // server read it (units, alignment, the parts that move).
+  absl::StatusOr<std::string> RegisterTarget(const Mesh& neutral,
+                                             double target_unit_mm = 0,
+                                             std::string* registration = nullptr);
   absl::StatusOr<RetargetSummary> Retarget(const RetargetJob& job);
   // The model's template rig transferred onto `target_neutral`: a rig with
   // that neutral and one absolute shape per template shape.
-  absl::StatusOr<Rig> TransferRig(const Mesh& target_neutral);
+  absl::StatusOr<Rig> TransferRig(const Mesh& target_neutral,
+                                  double target_unit_mm = 0);
 
   class Impl;
 

@@ -18,6 +18,7 @@
 #include "core/base/files.h"
 #include "core/base/flags.h"
 #include "core/base/progress.h"
+#include "core/geometry/correspondence.h"
 #include "core/io/mesh_io.h"
 
 namespace {
@@ -170,21 +171,48 @@ int HealthCmd(const std::vector<std::string>& args) {
   return kExitNotServing;
 }
 
+// --target-units: how the target mesh's coordinates are read.
+struct TargetUnits {
+  std::string name = "auto";
+  void Declare(nfdt::FlagSet& flags) {
+    flags.String("target-units", &name,
+                 "units of the target mesh (another topology than the "
+                 "template's): auto (mm, cm or m from its size), mm, cm, in "
+                 "or m; the output keeps them");
+  }
+  absl::StatusOr<double> Value() const {
+    absl::StatusOr<double> unit = nfdt::ParseUnits(name);
+    if (!unit.ok())
+      return absl::InvalidArgumentError(
+          absl::StrCat("--target-units: ", unit.status().message()));
+    return unit;
+  }
+};
+
 int Register(const std::vector<std::string>& args) {
   nfdt::FlagSet flags("nfdt-client register",
                       "Registers a target neutral; prints its id.");
   Common common;
+  TargetUnits units;
   std::string target;
   common.Declare(flags);
   flags.String("target", &target, "target neutral mesh", true);
+  units.Declare(flags);
   if (int rc = ParseFlags(flags, args); rc >= 0) return rc;
+  auto unit_mm = units.Value();
+  if (!unit_mm.ok()) {
+    std::cerr << "nfdt-client: " << unit_mm.status().message() << "\n";
+    return kExitUsage;
+  }
   auto neutral = nfdt::ReadMesh(target);
   if (!neutral.ok()) return Fail(neutral.status());
   auto client = common.Connect();
   if (!client.ok()) return Fail(client.status());
-  auto id = (*client)->RegisterTarget(*neutral);
+  std::string registration;
+  auto id = (*client)->RegisterTarget(*neutral, *unit_mm, &registration);
   if (!id.ok()) return Fail(id.status());
   std::cout << *id << "\n";
+  if (!registration.empty()) std::cerr << target << ": " << registration << "\n";
   return kExitOk;
 }
 
@@ -204,11 +232,13 @@ int RetargetCmd(const std::vector<std::string>& args) {
       "Retargets a template animation onto a target: frame i of --frames "
       "(0-based) is written to OUT/frame_<i, 6 digits>.<format>, atomically.");
   Common common;
+  TargetUnits units;
   std::string target, frames_input, out, range, format = "obj", label;
   bool resume = false, quiet = false;
   int streams = 1;
   common.Declare(flags);
   flags.String("target", &target, "target neutral mesh", true);
+  units.Declare(flags);
   flags.String("frames", &frames_input,
                "template frames: folder of OBJ/PLY, printf pattern, .pc2 or "
                "a GLB rig with animation",
@@ -230,6 +260,11 @@ int RetargetCmd(const std::vector<std::string>& args) {
       return kExitUsage;
     }
   }
+  auto unit_mm = units.Value();
+  if (!unit_mm.ok()) {
+    std::cerr << "nfdt-client: " << unit_mm.status().message() << "\n";
+    return kExitUsage;
+  }
   auto neutral = nfdt::ReadMesh(target);
   if (!neutral.ok()) return Fail(neutral.status());
   auto frames = nfdt::ReadFrames(frames_input);
@@ -246,6 +281,7 @@ int RetargetCmd(const std::vector<std::string>& args) {
   };
   nfdt::client::RetargetJob job;
   job.target_neutral = *neutral;
+  job.target_unit_mm = *unit_mm;
   int64_t skipped = 0;
   for (int64_t i = first; i <= last; ++i) {
     if (resume && nfdt::FileExists(output_path(i))) {
@@ -319,16 +355,23 @@ int TransferRigCmd(const std::vector<std::string>& args) {
                       "Transfers the model's template rig onto a target and "
                       "writes it (GLB with morph targets, or an OBJ folder).");
   Common common;
+  TargetUnits units;
   std::string target, out;
   common.Declare(flags);
   flags.String("target", &target, "target neutral mesh", true);
+  units.Declare(flags);
   flags.String("out", &out, "output rig (.glb, or a folder)", true);
   if (int rc = ParseFlags(flags, args); rc >= 0) return rc;
+  auto unit_mm = units.Value();
+  if (!unit_mm.ok()) {
+    std::cerr << "nfdt-client: " << unit_mm.status().message() << "\n";
+    return kExitUsage;
+  }
   auto neutral = nfdt::ReadMesh(target);
   if (!neutral.ok()) return Fail(neutral.status());
   auto client = common.Connect();
   if (!client.ok()) return Fail(client.status());
-  auto rig = (*client)->TransferRig(*neutral);
+  auto rig = (*client)->TransferRig(*neutral, *unit_mm);
   if (!rig.ok()) return Fail(rig.status());
   if (absl::Status s = nfdt::WriteRig(out, *rig); !s.ok()) return Fail(s);
   std::cout << "wrote " << rig->num_shapes() << " shapes to " << out << "\n";

@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "client/client.h"
 #include "core/base/status_macros.h"
+#include "core/geometry/correspondence.h"
 #include "core/io/draco_codec.h"
 
 namespace nfdt::client {
@@ -89,6 +90,17 @@ absl::Status FillServerInfo(const v1::GetInfoResponse& r, ServerInfo* info) {
                           DecodeMeshDraco(r.template_neutral_draco()));
   }
   return absl::OkStatus();
+}
+
+absl::StatusOr<v1::LengthUnit> EncodeTargetUnits(double unit_mm) {
+  if (unit_mm == 0) return v1::LENGTH_UNIT_AUTO;
+  if (unit_mm == kMillimetre) return v1::LENGTH_UNIT_MILLIMETRE;
+  if (unit_mm == kCentimetre) return v1::LENGTH_UNIT_CENTIMETRE;
+  if (unit_mm == kInch) return v1::LENGTH_UNIT_INCH;
+  if (unit_mm == kMetre) return v1::LENGTH_UNIT_METRE;
+  return absl::InvalidArgumentError(absl::StrCat(
+      "target units: ", unit_mm,
+      " mm per unit is not one the service takes (mm, cm, in, m)"));
 }
 
 }  // namespace nfdt::client

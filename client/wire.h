@@ -20,6 +20,10 @@ absl::Status FromGrpcStatus(const grpc::Status& status);
 absl::StatusOr<Positions> DecodeDisplacements(const v1::Displacements& d,
                                               int expected_vertices);
 
+// The LengthUnit for millimetres per target unit (0: AUTO);
+// INVALID_ARGUMENT for a unit the protocol does not name.
+absl::StatusOr<v1::LengthUnit> EncodeTargetUnits(double unit_mm);
+
 absl::Status FillServerInfo(const v1::GetInfoResponse& response,
                             ServerInfo* info);
 

@@ -133,7 +133,7 @@ class RetargetServer::Impl final : public v1::Retargeting::CallbackService {
   // Token, warm-up and draining checks every nfdt.v1 call passes first.
   absl::Status Admit(grpc::CallbackServerContext* context) const;
   // The target named by a oneof (id or inline neutral), registered.
-  absl::StatusOr<std::string> ResolveTarget(const std::string* target_id,
+  absl::StatusOr<std::string> ResolveTarget(const std::string* target_id, int units,
                                             const std::string* neutral_draco);
   void Log(const std::string& line) const {
     if (options_.log) options_.log(line);
@@ -390,6 +390,7 @@ class RetargetReactor final
                         start.target_case() == v1::StreamStart::kTargetId
                             ? &start.target_id()
                             : nullptr,
+                        start.target_units(),
                         start.target_case() == v1::StreamStart::kNeutralDraco
                             ? &start.neutral_draco()
                             : nullptr));
@@ -547,7 +548,7 @@ absl::Status RetargetServer::Impl::Admit(
 }
 
 absl::StatusOr<std::string> RetargetServer::Impl::ResolveTarget(
-    const std::string* target_id, const std::string* neutral_draco) {
+    const std::string* target_id, int units, const std::string* neutral_draco) {
   if (target_id != nullptr) {
     if (!engine_->HasTarget(*target_id)) {
       return absl::NotFoundError(absl::StrCat(
@@ -560,7 +561,9 @@ absl::StatusOr<std::string> RetargetServer::Impl::ResolveTarget(
     NFDT_ASSIGN_OR_RETURN(
         Mesh neutral,
         DecodeNeutral(*neutral_draco, options_.max_vertices, "neutral_draco"));
-    return engine_->RegisterTarget(neutral);
+    NFDT_ASSIGN_OR_RETURN(TargetOptions target_options,
+                          DecodeTargetUnits(units, "target_units"));
+    return engine_->RegisterTarget(neutral, target_options);
   }
   return absl::InvalidArgumentError(
       "no target: set target_id or neutral_draco");
@@ -610,18 +613,25 @@ grpc::ServerUnaryReactor* RetargetServer::Impl::RegisterTarget(
   if (s.ok()) {
     absl::StatusOr<Mesh> neutral = DecodeNeutral(
         request->neutral_draco(), options_.max_vertices, "neutral_draco");
+    absl::StatusOr<TargetOptions> target_options =
+        DecodeTargetUnits(request->target_units(), "target_units");
     if (!neutral.ok()) {
       s = neutral.status();
+    } else if (!target_options.ok()) {
+      s = target_options.status();
     } else {
-      const std::string expected = HashToHex(ContentHash(*neutral));
+      const std::string expected = Engine::TargetId(*neutral, *target_options);
       const bool had = engine_->HasTarget(expected);
-      absl::StatusOr<std::string> id = engine_->RegisterTarget(*neutral);
+      absl::StatusOr<std::string> id =
+          engine_->RegisterTarget(*neutral, *target_options);
       if (!id.ok()) {
         s = id.status();
       } else {
         response->set_target_id(*id);
         response->set_vertices(neutral->num_vertices());
         response->set_already_registered(had && *id == expected);
+        absl::StatusOr<std::string> report = engine_->TargetReport(*id);
+        if (report.ok()) response->set_registration(*report);
       }
     }
   }
@@ -688,6 +698,7 @@ RetargetServer::Impl::TransferBlendshapes(
             request->target_case() == v1::TransferBlendshapesRequest::kTargetId
                 ? &request->target_id()
                 : nullptr,
+            request->target_units(),
             request->target_case() ==
                     v1::TransferBlendshapesRequest::kNeutralDraco
                 ? &request->neutral_draco()

@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/base/status_macros.h"
+#include "core/geometry/correspondence.h"
 #include "core/io/draco_codec.h"
 
 namespace nfdt::service {
@@ -118,6 +119,32 @@ void FillInfo(const ModelInfo& info, v1::GetInfoResponse* out) {
   out->set_model_version(info.model_version);
   out->set_device(info.device);
   out->set_attention(info.attention);
+}
+
+absl::StatusOr<TargetOptions> DecodeTargetUnits(int units,
+                                                const std::string& field) {
+  TargetOptions out;
+  switch (units) {
+    case v1::LENGTH_UNIT_AUTO:
+      out.unit_mm = 0;
+      break;
+    case v1::LENGTH_UNIT_MILLIMETRE:
+      out.unit_mm = kMillimetre;
+      break;
+    case v1::LENGTH_UNIT_CENTIMETRE:
+      out.unit_mm = kCentimetre;
+      break;
+    case v1::LENGTH_UNIT_INCH:
+      out.unit_mm = kInch;
+      break;
+    case v1::LENGTH_UNIT_METRE:
+      out.unit_mm = kMetre;
+      break;
+    default:
+      return absl::InvalidArgumentError(
+          absl::StrCat(field, ": unknown LengthUnit ", units));
+  }
+  return out;
 }
 
 }  // namespace nfdt::service

@@ -31,6 +31,11 @@ void EncodeDisplacements(const Positions& displacements,
 
 void FillInfo(const ModelInfo& info, v1::GetInfoResponse* out);
 
+// Engine target options from a request's LengthUnit; INVALID_ARGUMENT naming
+// `field` for a value this build does not know.
+absl::StatusOr<TargetOptions> DecodeTargetUnits(int units,
+                                                const std::string& field);
+
 }  // namespace nfdt::service
 
 #endif  // NFDT_SERVER_WIRE_H_

@@ -324,10 +324,10 @@ double WeightedRms(const Eigen::VectorXd& d2, const Eigen::VectorXd& w) {
   return std::sqrt(w.dot(d2) / std::max(w.sum(), 1e-300));
 }
 
-// ICP of the template points onto the target surface from `start`; the
-// similarity's scale stays within max_proportion of 1 / unit.
+// ICP of the template points onto the target surface (millimetres) from
+// `start`; the similarity's scale stays within max_proportion of 1.
 IcpRun RunIcp(const TriangleAabbTree& target_tree, const Positions& points,
-              const Positions& normals, const Similarity& start, double unit_mm,
+              const Positions& normals, const Similarity& start,
               const AlignmentOptions& options) {
   IcpRun run;
   run.template_to_target = start;
@@ -336,15 +336,14 @@ IcpRun RunIcp(const TriangleAabbTree& target_tree, const Positions& points,
   Eigen::VectorXd d2 = TemplatePairs(target_tree, start, points, normals,
                                      options, &y, &closest, &closest_normals,
                                      &w);
-  double rms = WeightedRms(d2, w);
+  const double rms = WeightedRms(d2, w);
   run.initial_rms_mm = run.final_rms_mm = rms;
-  const double base = 1.0 / unit_mm;
   Similarity current = start;
   int still_count = 0;
   for (int it = 0; it < options.max_iterations; ++it) {
     const Similarity next =
         PointToPlaneStep(current, y, closest, closest_normals, w, options);
-    const double proportion = next.scale / base;
+    const double proportion = next.scale;
     if (!next.rotation.allFinite() || !std::isfinite(next.scale) ||
         !(proportion * options.max_proportion >= 1) ||
         !(proportion <= options.max_proportion) ||
@@ -360,23 +359,24 @@ IcpRun RunIcp(const TriangleAabbTree& target_tree, const Positions& points,
     run.iterations = it + 1;
     // Point-to-plane steps need not lower the closest-point RMS every time
     // (pairs change, outliers come and go): keep going, remember the best,
-    // stop when the RMS has stopped moving.
-    const bool still = std::abs(rms - next_rms) < options.tolerance_mm;
+    // stop after three steps that did not better it by the tolerance (on a
+    // surface that leaves a direction free, such as a dome's turn about its
+    // axis, later steps would only wander along it).
     current = next;
     y = std::move(next_y);
     closest = std::move(next_closest);
     closest_normals = std::move(next_normals);
     w = std::move(next_w);
-    rms = next_rms;
-    if (rms < run.final_rms_mm) {
-      run.template_to_target = current;
-      run.final_rms_mm = rms;
-    }
-    if (still && ++still_count >= 2) {
+    if (next_rms < run.final_rms_mm - options.tolerance_mm) {
+      still_count = 0;
+    } else if (++still_count >= 3) {
       run.converged = true;
-      break;
     }
-    if (!still) still_count = 0;
+    if (next_rms < run.final_rms_mm) {
+      run.template_to_target = current;
+      run.final_rms_mm = next_rms;
+    }
+    if (run.converged) break;
   }
   return run;
 }
@@ -440,13 +440,6 @@ absl::StatusOr<Alignment> AlignToTemplate(const Positions& template_positions,
       }
     }
   }
-  TriangleAabbTree target_tree;
-  target_tree.Build(target_positions, target_triangles, 0.0);
-  if (target_tree.num_triangles() == 0) {
-    return absl::InvalidArgumentError(
-        "target neutral: no triangle of non-zero area (the alignment needs "
-        "its surface)");
-  }
   // The template's points (a strided subset) and normals.
   const Positions all_normals =
       VertexNormals(template_positions, template_triangles);
@@ -466,53 +459,55 @@ absl::StatusOr<Alignment> AlignToTemplate(const Positions& template_positions,
     points.row(k) = template_positions.row(picked[k]);
     normals.row(k) = all_normals.row(picked[k]);
   }
-  std::vector<double> units = {options.target_unit_mm};
-  if (options.target_unit_mm == 0) {
-    units = {DetectUnits(ComputeBounds(template_positions).diagonal(),
-                         ComputeBounds(target_positions).diagonal())};
+  const double unit =
+      options.target_unit_mm > 0
+          ? options.target_unit_mm
+          : DetectUnits(ComputeBounds(template_positions).diagonal(),
+                        ComputeBounds(target_positions).diagonal());
+  // ICP runs in millimetres whatever the target's units, so a mesh in cm
+  // aligns exactly as the same mesh in mm does.
+  const Positions target_mm = unit * target_positions;
+  TriangleAabbTree target_tree;
+  target_tree.Build(target_mm, target_triangles, 0.0);
+  if (target_tree.num_triangles() == 0) {
+    return absl::InvalidArgumentError(
+        "target neutral: no triangle of non-zero area (the alignment needs "
+        "its surface)");
   }
   AlignmentOptions icp_options = options;
   if (!options.with_scale) icp_options.max_proportion = 1.0;
   const Eigen::RowVector3d c_tmpl = template_positions.colwise().mean();
   const Eigen::RowVector3d front_tmpl = FrontPoint(template_positions);
-  const Eigen::RowVector3d c_tgt = target_positions.colwise().mean();
-  const Eigen::RowVector3d front_tgt = FrontPoint(target_positions);
+  const Eigen::RowVector3d c_tgt = target_mm.colwise().mean();
+  const Eigen::RowVector3d front_tgt = FrontPoint(target_mm);
   IcpRun best;
-  double best_unit = 0;
-  bool found = false;
-  for (double unit : units) {
-    for (int start = 0; start < 2; ++start) {
-      Similarity x;  // template (mm) -> target (its units)
-      x.scale = 1.0 / unit;
-      const Eigen::RowVector3d from = start == 0 ? front_tmpl : c_tmpl;
-      const Eigen::RowVector3d to = start == 0 ? front_tgt : c_tgt;
-      x.translation = to - x.scale * from;
-      IcpRun run =
-          RunIcp(target_tree, points, normals, x, unit, icp_options);
-      ++s.starts;
-      if (!found || run.final_rms_mm < best.final_rms_mm) {
-        best = run;
-        best_unit = unit;
-        found = true;
-      }
-    }
+  for (int start = 0; start < 2; ++start) {
+    Similarity x;  // template -> target, both millimetres
+    const Eigen::RowVector3d from = start == 0 ? front_tmpl : c_tmpl;
+    const Eigen::RowVector3d to = start == 0 ? front_tgt : c_tgt;
+    x.translation = to - from;
+    IcpRun run = RunIcp(target_tree, points, normals, x, icp_options);
+    ++s.starts;
+    if (start == 0 || run.final_rms_mm < best.final_rms_mm) best = run;
   }
   s.iterations = best.iterations;
   s.initial_rms_mm = best.initial_rms_mm;
   s.final_rms_mm = best.final_rms_mm;
   s.converged = best.converged;
-  s.target_unit_mm = best_unit;
-  s.proportion = best.template_to_target.scale * best_unit;
+  s.target_unit_mm = unit;
+  s.proportion = best.template_to_target.scale;
+  // Into the target's units.
+  Similarity x = best.template_to_target;
+  x.scale /= unit;
+  x.translation /= unit;
   Alignment out;
-  out.target_unit_mm = best_unit;
-  out.target_to_template = best.template_to_target.Inverse();
+  out.target_unit_mm = unit;
+  out.target_to_template = x.Inverse();
   // At its own size: units and rotation of the inverse, translated so that
   // the template's centroid and its image agree.
-  const Similarity& x = best.template_to_target;
-  out.placement.scale = best_unit;
+  out.placement.scale = unit;
   out.placement.rotation = x.rotation.transpose();
-  out.placement.translation =
-      c_tmpl - best_unit * x.Apply(c_tmpl) * x.rotation;
+  out.placement.translation = c_tmpl - unit * x.Apply(c_tmpl) * x.rotation;
   return out;
 }
 

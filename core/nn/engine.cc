@@ -102,15 +102,7 @@ class TorchEngine : public Engine {
       return absl::InvalidArgumentError(
           "target units: must be finite and >= 0 (0: detect)");
     }
-    // The content hash; given units are part of what was registered.
-    uint64_t key = ContentHash(neutral);
-    if (target_options.unit_mm != 0) {
-      Hasher h;
-      h.AddValue(key);
-      h.AddValue(target_options.unit_mm);
-      key = h.digest();
-    }
-    const std::string id = HashToHex(key);
+    const std::string id = TargetId(neutral, target_options);
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (Touch(id) != nullptr) return id;
@@ -322,6 +314,19 @@ class TorchEngine : public Engine {
 };
 
 }  // namespace
+
+std::string Engine::TargetId(const Mesh& neutral,
+                             const TargetOptions& options) {
+  // The content hash; given units are part of what was registered.
+  uint64_t key = ContentHash(neutral);
+  if (options.unit_mm != 0) {
+    Hasher h;
+    h.AddValue(key);
+    h.AddValue(options.unit_mm);
+    key = h.digest();
+  }
+  return HashToHex(key);
+}
 
 absl::StatusOr<std::unique_ptr<Engine>> Engine::Load(
     const std::string& model_path, const EngineOptions& options) {

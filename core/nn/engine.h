@@ -74,6 +74,9 @@ class Engine {
   // pose), and only the parts the template's face covers move.
   virtual absl::StatusOr<std::string> RegisterTarget(
       const Mesh& neutral, const TargetOptions& options) = 0;
+  // The id RegisterTarget gives this neutral with these options.
+  static std::string TargetId(const Mesh& neutral,
+                              const TargetOptions& options);
   absl::StatusOr<std::string> RegisterTarget(const Mesh& neutral) {
     return RegisterTarget(neutral, TargetOptions());
   }

@@ -619,6 +619,52 @@ TEST_F(ServiceTest, TransfersTheTemplateRig) {
   EXPECT_GT(MaxDiff(rig.shapes[rig.FindShape("raise")].positions,
                     rig.neutral.positions),
             0.5);
+
+  // The same target delivered in centimetres: detected, or declared; the
+  // shapes come back in centimetres, the same motion.
+  Mesh cm = world_->target_neutral;
+  cm.positions *= 0.1;
+  const std::string cm_path = Dir("rig") + "/target_cm.obj";
+  ASSERT_OK(WriteMesh(cm_path, cm));
+  std::string err;
+  ASSERT_EQ(Client({"register", "--server", server.address(), "--target",
+                    cm_path},
+                   nullptr, &err),
+            0);
+  EXPECT_THAT(err, HasSubstr("units cm"));
+  for (const std::string units : {"auto", "cm"}) {
+    const std::string cm_dir = Dir("rig") + "/target_rig_cm_" + units;
+    ASSERT_EQ(Client({"transfer-rig", "--server", server.address(), "--target",
+                      cm_path, "--target-units", units, "--out", cm_dir}),
+              0);
+    ASSERT_OK_AND_ASSIGN(Rig rig_cm, ReadRig(cm_dir));
+    ASSERT_EQ(rig_cm.num_shapes(), rig.num_shapes());
+    for (int k = 0; k < rig.num_shapes(); ++k) {
+      EXPECT_LT(MaxDiff(Positions(10.0 * rig_cm.shapes[k].positions),
+                        rig.shapes[k].positions),
+                1e-3)
+          << units << " " << rig.shapes[k].name;
+    }
+  }
+  EXPECT_EQ(Client({"transfer-rig", "--server", server.address(), "--target",
+                    cm_path, "--target-units", "feet", "--out",
+                    Dir("rig") + "/never"},
+                   nullptr, &err),
+            2);  // usage
+  EXPECT_THAT(err, HasSubstr("--target-units"));
+
+  // An unknown LengthUnit on the wire is the caller's error, named.
+  auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+      server.address(), grpc::InsecureChannelCredentials()));
+  grpc::ClientContext context;
+  v1::RegisterTargetRequest request;
+  ASSERT_OK_AND_ASSIGN(std::string draco, EncodeMeshDraco(cm, {0, 5}));
+  request.set_neutral_draco(draco);
+  request.set_target_units(static_cast<v1::LengthUnit>(99));
+  v1::RegisterTargetResponse response;
+  grpc::Status status = stub->RegisterTarget(&context, request, &response);
+  EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT);
+  EXPECT_THAT(status.error_message(), HasSubstr("target_units"));
 }
 
 }  // namespace
