@@ -108,9 +108,9 @@ class Client {
   // Registers a neutral (units as RetargetJob::target_unit_mm); returns its
   // target id (idempotent) and, when `registration` is given, how the
   // server read it (units, alignment, the parts that move).
-  absl::StatusOr<std::string> RegisterTarget(const Mesh& neutral,
-                                             double target_unit_mm = 0,
-                                             std::string* registration = nullptr);
+  absl::StatusOr<std::string> RegisterTarget(
+      const Mesh& neutral, double target_unit_mm = 0,
+      std::string* registration = nullptr);
   absl::StatusOr<RetargetSummary> Retarget(const RetargetJob& job);
   // The model's template rig transferred onto `target_neutral`: a rig with
   // that neutral and one absolute shape per template shape.

@@ -212,7 +212,8 @@ int Register(const std::vector<std::string>& args) {
   auto id = (*client)->RegisterTarget(*neutral, *unit_mm, &registration);
   if (!id.ok()) return Fail(id.status());
   std::cout << *id << "\n";
-  if (!registration.empty()) std::cerr << target << ": " << registration << "\n";
+  if (!registration.empty())
+    std::cerr << target << ": " << registration << "\n";
   return kExitOk;
 }
 

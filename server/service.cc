@@ -133,7 +133,8 @@ class RetargetServer::Impl final : public v1::Retargeting::CallbackService {
   // Token, warm-up and draining checks every nfdt.v1 call passes first.
   absl::Status Admit(grpc::CallbackServerContext* context) const;
   // The target named by a oneof (id or inline neutral), registered.
-  absl::StatusOr<std::string> ResolveTarget(const std::string* target_id, int units,
+  absl::StatusOr<std::string> ResolveTarget(const std::string* target_id,
+                                            int units,
                                             const std::string* neutral_draco);
   void Log(const std::string& line) const {
     if (options_.log) options_.log(line);

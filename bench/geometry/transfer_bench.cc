@@ -1,6 +1,9 @@
 // Deformation transfer against delta transfer: factor time once per target,
 // per-frame solve time (one thread, and frames in parallel), at 1k, 5k and
 // 20k vertices and on the ICT head (27k vertices) when ../shared/data has it.
+// Then registering a target of another topology (alignment, template fit,
+// closest points: ComputeCorrespondence), once per target, against delta
+// transfer's per-frame time through it.
 //   nfdt_bench_transfer [frames=24]
 #include <chrono>
 #include <cmath>
@@ -11,6 +14,7 @@
 #include <vector>
 
 #include "core/base/parallel.h"
+#include "core/geometry/correspondence.h"
 #include "core/geometry/deformation_transfer.h"
 #include "core/geometry/delta_transfer.h"
 #include "core/geometry/mesh.h"
@@ -115,6 +119,32 @@ void Run(const std::string& name, const Mesh& mesh, int frames_count) {
               solve_ms / delta_ms);
 }
 
+// Registration of `target` (another topology) onto `tmpl`.
+void RunRegistration(const std::string& name, const Mesh& tmpl,
+                     const Mesh& target, int frames_count) {
+  const std::vector<Positions> frames = Frames(tmpl.positions, frames_count);
+  double t0 = Now();
+  CorrespondenceSummary summary;
+  auto c = ComputeCorrespondence(tmpl, target, {}, &summary);
+  const double register_ms = 1e3 * (Now() - t0);
+  if (!c.ok()) {
+    std::printf("%-22s error: %s\n", name.c_str(),
+                std::string(c.status().message()).c_str());
+    return;
+  }
+  const int reps = 5;
+  t0 = Now();
+  for (int k = 0; k < reps; ++k) {
+    auto d = DeltaTransfer(*c, tmpl.positions, frames, target.positions);
+    if (!d.ok()) std::abort();
+  }
+  const double delta_ms = 1e3 * (Now() - t0) / (reps * frames.size());
+  std::printf("%-22s %9d %9d %12.1f %10.3f %12.0fx  %d/%d covered\n",
+              name.c_str(), tmpl.num_vertices(), target.num_vertices(),
+              register_ms, delta_ms, register_ms / delta_ms,
+              summary.covered_vertices, target.num_vertices());
+}
+
 }  // namespace
 }  // namespace nfdt
 
@@ -137,6 +167,20 @@ int main(int argc, char** argv) {
   } else {
     std::printf("ict-head     skipped: %s\n",
                 std::string(mesh.status().message()).c_str());
+  }
+  std::printf("\nregistering a target of another topology (once per target)\n");
+  std::printf("%-22s %9s %9s %12s %10s %13s\n", "template -> target", "tmpl v",
+              "target v", "register ms", "delta ms", "reg/delta");
+  for (int v : {1000, 5000, 20000}) {
+    nfdt::Mesh target = nfdt::Sheet(v * 13 / 10);
+    target.positions = nfdt::OtherIdentity(target.positions);
+    nfdt::RunRegistration("sheet-" + std::to_string(v / 1000) + "k -> 1.3x",
+                          nfdt::Sheet(v), target, frames);
+  }
+  if (mesh.ok()) {
+    nfdt::Mesh cm = *mesh;  // the ICT head is in centimetres
+    nfdt::RunRegistration("sheet-5k -> ict-head", nfdt::Sheet(5000), cm,
+                          frames);
   }
   return 0;
 }

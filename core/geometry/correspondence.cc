@@ -149,8 +149,8 @@ std::string AlignmentSummary::BriefReport() const {
   return absl::StrFormat(
       "alignment: units %s, face size %.3f x the template's, %d iterations "
       "(best of %d starts), RMS %.3f -> %.3f mm%s",
-      UnitsName(target_unit_mm), proportion, iterations, starts,
-      initial_rms_mm, final_rms_mm, converged ? " (converged)" : "");
+      UnitsName(target_unit_mm), proportion, iterations, starts, initial_rms_mm,
+      final_rms_mm, converged ? " (converged)" : "");
 }
 
 namespace {
@@ -333,9 +333,9 @@ IcpRun RunIcp(const TriangleAabbTree& target_tree, const Positions& points,
   run.template_to_target = start;
   Positions y, closest, closest_normals;
   Eigen::VectorXd w;
-  Eigen::VectorXd d2 = TemplatePairs(target_tree, start, points, normals,
-                                     options, &y, &closest, &closest_normals,
-                                     &w);
+  Eigen::VectorXd d2 =
+      TemplatePairs(target_tree, start, points, normals, options, &y, &closest,
+                    &closest_normals, &w);
   const double rms = WeightedRms(d2, w);
   run.initial_rms_mm = run.final_rms_mm = rms;
   Similarity current = start;
@@ -435,8 +435,9 @@ absl::StatusOr<Alignment> AlignToTemplate(const Positions& template_positions,
     for (int k = 0; k < 3; ++k) {
       const int v = target_triangles(t, k);
       if (v < 0 || v >= target_positions.rows()) {
-        return absl::InvalidArgumentError(absl::StrCat(
-            "target neutral: triangle ", t, " has vertex ", v, " out of range"));
+        return absl::InvalidArgumentError(
+            absl::StrCat("target neutral: triangle ", t, " has vertex ", v,
+                         " out of range"));
       }
     }
   }
@@ -444,8 +445,8 @@ absl::StatusOr<Alignment> AlignToTemplate(const Positions& template_positions,
   const Positions all_normals =
       VertexNormals(template_positions, template_triangles);
   const int n = static_cast<int>(template_positions.rows());
-  const int stride = std::max(1, (n + options.max_points - 1) /
-                                     options.max_points);
+  const int stride =
+      std::max(1, (n + options.max_points - 1) / options.max_points);
   std::vector<int> picked;
   for (int i = 0; i < n; i += stride) {
     if (all_normals.row(i).squaredNorm() > 0) picked.push_back(i);
@@ -547,8 +548,10 @@ namespace {
 Eigen::VectorXd VertexAreas(const Positions& p, const Triangles& triangles) {
   Eigen::VectorXd area = Eigen::VectorXd::Zero(p.rows());
   for (int t = 0; t < triangles.rows(); ++t) {
-    const Eigen::RowVector3d e1 = p.row(triangles(t, 1)) - p.row(triangles(t, 0));
-    const Eigen::RowVector3d e2 = p.row(triangles(t, 2)) - p.row(triangles(t, 0));
+    const Eigen::RowVector3d e1 =
+        p.row(triangles(t, 1)) - p.row(triangles(t, 0));
+    const Eigen::RowVector3d e2 =
+        p.row(triangles(t, 2)) - p.row(triangles(t, 0));
     const double a = 0.5 * e1.cross(e2).norm() / 3.0;
     for (int k = 0; k < 3; ++k) area[triangles(t, k)] += a;
   }
@@ -582,9 +585,10 @@ std::vector<bool> CoveredParts(const TriangleAabbTree& template_tree,
   }
   std::vector<bool> keep(num_parts);
   for (int k = 0; k < num_parts; ++k) {
-    keep[k] = total[k] > 0 &&
-              (covered[k] >= options.part_min_fraction * total[k] ||
-               covered[k] >= options.part_min_template_fraction * template_area);
+    keep[k] =
+        total[k] > 0 &&
+        (covered[k] >= options.part_min_fraction * total[k] ||
+         covered[k] >= options.part_min_template_fraction * template_area);
   }
   return keep;
 }
@@ -643,14 +647,14 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
       ConnectedComponents(n, target_neutral.faces, &s.parts);
   const double template_area =
       VertexAreas(template_neutral.positions, c.template_triangles).sum();
-  const std::vector<bool> kept =
-      CoveredParts(tree, template_area, aligned, target_triangles, part,
-                   s.parts, options);
+  const std::vector<bool> kept = CoveredParts(
+      tree, template_area, aligned, target_triangles, part, s.parts, options);
   for (bool k : kept) s.parts_covered += k;
   if (s.parts_covered == 0) {
     return absl::FailedPreconditionError(absl::StrCat(
         "target neutral: no part of it lies on the template's face after "
-        "alignment (", s.alignment.BriefReport(),
+        "alignment (",
+        s.alignment.BriefReport(),
         "); is it a face, facing +z with +y up, in the units given?"));
   }
   PolygonFaces kept_faces;

@@ -1,14 +1,19 @@
 // Surface correspondence from a target neutral of any topology to the template
-// neutral: a similarity alignment (target -> template frame), a non-rigid fit
-// of the template onto the target (surface_fit.h: the two faces' features
-// meet), then for every target vertex the closest point on the fitted
-// template surface as a template triangle and barycentric coordinates. Computed
+// neutral, for targets as studios deliver them (their own units and pose, a
+// whole head with eyes and teeth around the face): the template is aligned
+// onto the target (AlignToTemplate: units, rotation, translation and the
+// face's proportions), fitted onto it non-rigidly (surface_fit.h: the two
+// faces' features meet), then every target vertex takes the closest point on
+// the fitted template as a template triangle and barycentric coordinates,
+// and a coverage (the parts the template's face lacks stay still). Computed
 // once per target; afterwards any per-template-vertex quantity (#Vtemplate by
-// k) is carried to the target by Interpolate().
+// k) is carried to the target by Interpolate(), and template-frame
+// displacements go back by ToTargetDisplacements().
 //
 //   NFDT_ASSIGN_OR_RETURN(Correspondence c,
 //                         ComputeCorrespondence(template_neutral, target, {}));
 //   NFDT_ASSIGN_OR_RETURN(Positions d, c.InterpolatePositions(displacements));
+//   NFDT_ASSIGN_OR_RETURN(Positions out, c.ToTargetDisplacements(d));
 #ifndef NFDT_CORE_GEOMETRY_CORRESPONDENCE_H_
 #define NFDT_CORE_GEOMETRY_CORRESPONDENCE_H_
 
@@ -220,7 +225,10 @@ struct Correspondence {
   Eigen::SparseMatrix<double, Eigen::RowMajor> InterpolationMatrix() const;
 };
 
-// Computes the correspondence of `target_neutral` onto `template_neutral`.
+// Computes the correspondence of `target_neutral` (its own units) onto
+// `template_neutral` (millimetres). FAILED_PRECONDITION when no part of the
+// target lies on the template's face after alignment (not a face, turned
+// away, wrong units).
 // A target vertex on a border (a lip of a closed mouth, an eyelid) takes its
 // template triangle from a point half-way to its neighbours' mean, so it
 // lands on its own side of a slit whose two edges touch.

@@ -61,7 +61,8 @@ Correspondence SelectRows(const Correspondence& c,
   out.barycentric.resize(static_cast<Eigen::Index>(rows.size()), 3);
   for (size_t k = 0; k < rows.size(); ++k) {
     out.triangle[k] = c.triangle[rows[k]];
-    out.barycentric.row(static_cast<Eigen::Index>(k)) = c.barycentric.row(rows[k]);
+    out.barycentric.row(static_cast<Eigen::Index>(k)) =
+        c.barycentric.row(rows[k]);
   }
   return out;
 }
@@ -131,9 +132,9 @@ class TorchEngine : public Engine {
       CorrespondenceOptions options;
       options.alignment.target_unit_mm = target_options.unit_mm;
       CorrespondenceSummary summary;
-      NFDT_ASSIGN_OR_RETURN(target->correspondence,
-                            ComputeCorrespondence(tmpl, neutral, options,
-                                                  &summary));
+      NFDT_ASSIGN_OR_RETURN(
+          target->correspondence,
+          ComputeCorrespondence(tmpl, neutral, options, &summary));
       target->report = summary.BriefReport();
       target->tokens = target->correspondence.CoveredVertices();
       target->at_tokens = SelectRows(target->correspondence, target->tokens);
@@ -159,8 +160,7 @@ class TorchEngine : public Engine {
       target->code = net_->EncodeTarget(f).contiguous();
       if (device_.is_cpu()) target->code = target->code.clone();
     }));
-    target->bytes = target->code.numel() * 4 +
-                    neutral.positions.size() * 8 +
+    target->bytes = target->code.numel() * 4 + neutral.positions.size() * 8 +
                     target->template_at_tokens.size() * 8 +
                     target->correspondence.barycentric.size() * 12 * 2;
     std::lock_guard<std::mutex> lock(mutex_);
@@ -263,8 +263,8 @@ class TorchEngine : public Engine {
         // Back to every target vertex, its frame and units (uncovered: 0).
         Positions all = Positions::Zero(target->neutral.num_vertices(), 3);
         for (int k = 0; k < nt; ++k) all.row(target->tokens[k]) = d.row(k);
-        NFDT_ASSIGN_OR_RETURN(out[begin + b],
-                              target->correspondence.ToTargetDisplacements(all));
+        NFDT_ASSIGN_OR_RETURN(
+            out[begin + b], target->correspondence.ToTargetDisplacements(all));
       }
     }
     return out;

@@ -69,9 +69,10 @@ class Engine {
   // Registers a target neutral of any topology (its encoding and the surface
   // correspondence to the template are computed once and cached). Returns the
   // target id, the hex content hash of the neutral (and of the units, when
-  // given): registering the same mesh again returns the same id at no cost. A target of the template's topology is taken as it is (the
-  // template's frame and millimetres); another topology is aligned (units,
-  // pose), and only the parts the template's face covers move.
+  // given): registering the same mesh again returns the same id at no cost. A
+  // target of the template's topology is taken as it is (the template's frame
+  // and millimetres); another topology is aligned (units, pose), and only the
+  // parts the template's face covers move.
   virtual absl::StatusOr<std::string> RegisterTarget(
       const Mesh& neutral, const TargetOptions& options) = 0;
   // The id RegisterTarget gives this neutral with these options.
@@ -91,7 +92,8 @@ class Engine {
 
   // Transfers template frames (each #Vtemplate by 3, millimetres) onto the
   // target. Returns the target displacements from its neutral (each
-  // #Vtarget by 3, in the target's frame and units). Thread-safe; frames are batched internally.
+  // #Vtarget by 3, in the target's frame and units). Thread-safe; frames are
+  // batched internally.
   virtual absl::StatusOr<std::vector<Positions>> Transfer(
       const std::string& target_id,
       const std::vector<Positions>& template_frames) = 0;

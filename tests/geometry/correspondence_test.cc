@@ -7,8 +7,8 @@
 
 #include "core/geometry/aabb_tree.h"
 #include "tests/geometry/test_meshes.h"
-#include "tests/testing/test_meshes.h"
 #include "tests/testing/status_matchers.h"
+#include "tests/testing/test_meshes.h"
 
 namespace nfdt {
 namespace {
@@ -214,7 +214,7 @@ TEST(CorrespondenceTest, AStudioHeadInCentimetresMapsItsFaceAndLeavesTheRest) {
   shell.positions.rowwise() += Eigen::RowVector3d(50, 50, -110);
   AppendPart(shell, &head);
   const Positions original = head.positions;  // mm, template frame
-  Similarity pose;  // mm -> the delivered centimetres
+  Similarity pose;                            // mm -> the delivered centimetres
   pose.scale = 0.1;
   pose.rotation = RotationXYZ(0.12, -0.15, 0.06);
   pose.translation << 3, -2, 5;
@@ -246,10 +246,10 @@ TEST(CorrespondenceTest, AStudioHeadInCentimetresMapsItsFaceAndLeavesTheRest) {
     const double x = original(i, 0), y = original(i, 1);
     const double beyond = std::max({-x, x - 100, -y, y - 100, 0.0});
     if (i >= face_vertices) {
-      EXPECT_EQ(c.coverage[i], 0.0) << "vertex " << i << " of "
-                                    << (i >= eyeball_begin + eyeball.num_vertices()
-                                            ? "the shell"
-                                            : "the eyeball");
+      EXPECT_EQ(c.coverage[i], 0.0)
+          << "vertex " << i << " of "
+          << (i >= eyeball_begin + eyeball.num_vertices() ? "the shell"
+                                                          : "the eyeball");
     } else if (beyond == 0) {
       ++inside;
       EXPECT_EQ(c.coverage[i], 1.0) << "face vertex " << i;
@@ -257,8 +257,8 @@ TEST(CorrespondenceTest, AStudioHeadInCentimetresMapsItsFaceAndLeavesTheRest) {
       EXPECT_NEAR(carried(i, 1), y - x, 0.5);
     } else if (beyond > 8.5) {
       ++outside;
-      EXPECT_EQ(c.coverage[i], 0.0) << "vertex " << i << ", " << beyond
-                                    << " mm past the template";
+      EXPECT_EQ(c.coverage[i], 0.0)
+          << "vertex " << i << ", " << beyond << " mm past the template";
     }
   }
   EXPECT_GT(inside, 500);
@@ -355,6 +355,27 @@ TEST(CorrespondenceTest, ErrorsNameTheProblem) {
   EXPECT_THAT(ComputeCorrespondence(tmpl, nan, CorrespondenceOptions()),
               StatusIs(absl::StatusCode::kInvalidArgument,
                        HasSubstr("target neutral")));
+  // A face turned away from the template's (its faces wound the other way):
+  // nothing of it lies on the template's face, and the error says what to
+  // check.
+  Mesh away = BumpyGrid(9);
+  PolygonFaces flipped;
+  for (int f = 0; f < away.faces.num_faces(); ++f) {
+    std::vector<int32_t> face(away.faces.face(f),
+                              away.faces.face(f) + away.faces.arity(f));
+    std::reverse(face.begin(), face.end());
+    flipped.Add(face.data(), static_cast<int>(face.size()));
+  }
+  away.faces = flipped;
+  EXPECT_THAT(
+      ComputeCorrespondence(BumpyGrid(9), away, CorrespondenceOptions()),
+      StatusIs(absl::StatusCode::kFailedPrecondition,
+               HasSubstr("no part of it lies on the template's face")));
+  CorrespondenceOptions bad;
+  bad.zero_coverage_mm = 1;  // below full_coverage_mm
+  EXPECT_THAT(ComputeCorrespondence(tmpl, tmpl, bad),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("zero_coverage_mm")));
 }
 
 }  // namespace

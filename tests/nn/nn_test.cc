@@ -12,8 +12,8 @@
 #include "core/nn/learner.h"
 #include "core/nn/model_file.h"
 #include "gtest/gtest.h"
-#include "tests/testing/status_matchers.h"
 #include "tests/geometry/test_meshes.h"
+#include "tests/testing/status_matchers.h"
 #include "tests/testing/test_meshes.h"
 
 namespace nfdt::nn {
@@ -472,8 +472,8 @@ TEST_F(EngineTest, AStudioHeadInCentimetresMovesItsFaceAsTheBareFace) {
   Rig rig;
   rig.neutral = BumpyGrid(9, 80.0);
   rig.neutral.positions.rowwise() -= Eigen::RowVector3d(40, 40, 0);
-  rig.shapes.push_back(
-      {"jawOpen", rig.neutral.positions + Expression(rig.neutral.positions, 5)});
+  rig.shapes.push_back({"jawOpen", rig.neutral.positions +
+                                       Expression(rig.neutral.positions, 5)});
   ModelConfig config = TinyConfig();
   config.delta_skip = false;
   const std::string path = TempPath("engine-random.nfdt");
@@ -507,8 +507,9 @@ TEST_F(EngineTest, AStudioHeadInCentimetresMovesItsFaceAsTheBareFace) {
   const double size = out_bare[0].cwiseAbs().maxCoeff();
   EXPECT_GT(size, 0.1);
   EXPECT_LT((face - out_bare[0]).cwiseAbs().maxCoeff(), 0.02 * size);
-  EXPECT_EQ(out_head[0].bottomRows(eyeball.num_vertices()).cwiseAbs().maxCoeff(),
-            0.0);
+  EXPECT_EQ(
+      out_head[0].bottomRows(eyeball.num_vertices()).cwiseAbs().maxCoeff(),
+      0.0);
   // The same head declared in centimetres is another registration.
   TargetOptions cm;
   cm.unit_mm = kCentimetre;

@@ -627,10 +627,10 @@ TEST_F(ServiceTest, TransfersTheTemplateRig) {
   const std::string cm_path = Dir("rig") + "/target_cm.obj";
   ASSERT_OK(WriteMesh(cm_path, cm));
   std::string err;
-  ASSERT_EQ(Client({"register", "--server", server.address(), "--target",
-                    cm_path},
-                   nullptr, &err),
-            0);
+  ASSERT_EQ(
+      Client({"register", "--server", server.address(), "--target", cm_path},
+             nullptr, &err),
+      0);
   EXPECT_THAT(err, HasSubstr("units cm"));
   for (const std::string units : {"auto", "cm"}) {
     const std::string cm_dir = Dir("rig") + "/target_rig_cm_" + units;
@@ -646,11 +646,11 @@ TEST_F(ServiceTest, TransfersTheTemplateRig) {
           << units << " " << rig.shapes[k].name;
     }
   }
-  EXPECT_EQ(Client({"transfer-rig", "--server", server.address(), "--target",
-                    cm_path, "--target-units", "feet", "--out",
-                    Dir("rig") + "/never"},
-                   nullptr, &err),
-            2);  // usage
+  EXPECT_EQ(
+      Client({"transfer-rig", "--server", server.address(), "--target", cm_path,
+              "--target-units", "feet", "--out", Dir("rig") + "/never"},
+             nullptr, &err),
+      2);  // usage
   EXPECT_THAT(err, HasSubstr("--target-units"));
 
   // An unknown LengthUnit on the wire is the caller's error, named.

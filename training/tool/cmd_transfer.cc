@@ -6,8 +6,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "core/geometry/correspondence.h"
 #include "core/base/files.h"
+#include "core/geometry/correspondence.h"
 #include "core/io/mesh_io.h"
 #include "core/nn/engine.h"
 #include "training/tool/cli.h"
@@ -51,9 +51,9 @@ absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
   absl::StatusOr<std::string> registered =
       (*engine)->RegisterTarget(*neutral, to);
   if (!registered.ok())
-    return absl::Status(registered.status().code(),
-                        absl::StrCat(f.target, ": ",
-                                     registered.status().message()));
+    return absl::Status(
+        registered.status().code(),
+        absl::StrCat(f.target, ": ", registered.status().message()));
   *id = *registered;
   absl::StatusOr<std::string> report = (*engine)->TargetReport(*id);
   if (report.ok()) std::printf("%s: %s\n", f.target.c_str(), report->c_str());
