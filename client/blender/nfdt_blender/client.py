@@ -169,14 +169,17 @@ class Client:
         return Info(response)
 
     def register_target(self, positions, triangles):
-        """Registers a target neutral; returns (target_id, vertices)."""
+        """Registers a target neutral (positions in millimetres: the add-on
+        converts with its "mm per unit"); returns (target_id, vertices)."""
         try:
             buffer = draco.encode_mesh(positions, triangles)
         except draco.DracoError as e:
             raise ServiceError("INVALID_ARGUMENT",
                                "target neutral: %s" % e) from None
         response = self._call(self._stub.RegisterTarget,
-                              pb.RegisterTargetRequest(neutral_draco=buffer))
+                              pb.RegisterTargetRequest(
+                                  neutral_draco=buffer,
+                                  target_units=pb.LENGTH_UNIT_MILLIMETRE))
         return response.target_id, response.vertices
 
     def transfer_blendshapes(self, target_id, shapes=None, progress=None,
