@@ -635,8 +635,10 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
                         target_neutral.positions, target_triangles,
                         options.alignment, &s.alignment));
     c.target_to_template = alignment.target_to_template;
-    c.placement = alignment.placement;
-    c.target_unit_mm = alignment.target_unit_mm;
+    if (!options.keep_pose) {
+      c.placement = alignment.placement;
+      c.target_unit_mm = alignment.target_unit_mm;
+    }
   }
   const Positions aligned =
       c.target_to_template.Apply(target_neutral.positions);

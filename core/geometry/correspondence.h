@@ -140,6 +140,13 @@ absl::StatusOr<Alignment> AlignToTemplate(const Positions& template_positions,
 
 struct CorrespondenceOptions {
   bool align = true;  // false: target already in the template frame
+  // The target is in the template's frame and millimetres already (a subject
+  // of a registered database, a scan registered to the template): it is
+  // still aligned for the closest points, but its placement is the identity,
+  // so the network sees and displacements keep its coordinates as they are.
+  // Between two different faces the alignment finds a turn of a few degrees
+  // and a shift of millimetres that such a target does not have.
+  bool keep_pose = false;
   AlignmentOptions alignment;
   // Fit the template onto the target before taking closest points. Without
   // it a target's lips and eyes map to wherever the template's nearest
@@ -153,13 +160,15 @@ struct CorrespondenceOptions {
   // with normals within `part_max_normal_degrees`: a head's face does, its
   // eyeballs, teeth and tongue do not. Within a part, coverage is 1 up to
   // `full_coverage_mm` from the fitted template and falls smoothly to 0 at
-  // `zero_coverage_mm` (the back of a head, a neck: they do not move).
+  // `zero_coverage_mm` (the back of a head, a neck: they do not move). The
+  // fit leaves a real face ~2 mm from the template on average (the ICT head:
+  // 1.98 mm), so the full band is wider than that.
   double part_distance_mm = 8.0;
   double part_max_normal_degrees = 60.0;
   double part_min_fraction = 0.5;
   double part_min_template_fraction = 0.25;
-  double full_coverage_mm = 2.0;
-  double zero_coverage_mm = 8.0;
+  double full_coverage_mm = 5.0;
+  double zero_coverage_mm = 15.0;
   absl::Status Validate() const;
 };
 

@@ -131,6 +131,7 @@ class TorchEngine : public Engine {
             "the surface correspondence");
       CorrespondenceOptions options;
       options.alignment.target_unit_mm = target_options.unit_mm;
+      options.keep_pose = target_options.keep_pose;
       CorrespondenceSummary summary;
       NFDT_ASSIGN_OR_RETURN(
           target->correspondence,
@@ -319,10 +320,11 @@ std::string Engine::TargetId(const Mesh& neutral,
                              const TargetOptions& options) {
   // The content hash; given units are part of what was registered.
   uint64_t key = ContentHash(neutral);
-  if (options.unit_mm != 0) {
+  if (options.unit_mm != 0 || options.keep_pose) {
     Hasher h;
     h.AddValue(key);
     h.AddValue(options.unit_mm);
+    h.AddValue(options.keep_pose);
     key = h.digest();
   }
   return HashToHex(key);

@@ -52,6 +52,9 @@ struct TargetOptions {
   // Millimetres per unit of the target's coordinates (10: centimetres);
   // 0: detected among mm, cm, in and m.
   double unit_mm = 0;
+  // The target is in the template's frame and millimetres already (a
+  // registered subject): see CorrespondenceOptions::keep_pose.
+  bool keep_pose = false;
 };
 
 class Engine {

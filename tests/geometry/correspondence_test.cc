@@ -255,7 +255,7 @@ TEST(CorrespondenceTest, AStudioHeadInCentimetresMapsItsFaceAndLeavesTheRest) {
       EXPECT_EQ(c.coverage[i], 1.0) << "face vertex " << i;
       EXPECT_NEAR(carried(i, 0), 0.5 * x + original(i, 2), 0.5);
       EXPECT_NEAR(carried(i, 1), y - x, 0.5);
-    } else if (beyond > 8.5) {
+    } else if (beyond > CorrespondenceOptions().zero_coverage_mm + 0.5) {
       ++outside;
       EXPECT_EQ(c.coverage[i], 0.0)
           << "vertex " << i << ", " << beyond << " mm past the template";
@@ -286,6 +286,14 @@ TEST(CorrespondenceTest, AStudioHeadInCentimetresMapsItsFaceAndLeavesTheRest) {
                 .norm()
                 .maxCoeff(),
             0.2);
+  // A target declared in the template's frame keeps its pose.
+  CorrespondenceOptions as_is;
+  as_is.keep_pose = true;
+  ASSERT_OK_AND_ASSIGN(Correspondence c3,
+                       ComputeCorrespondence(tmpl, head, as_is));
+  EXPECT_EQ(c3.placement.scale, 1.0);
+  EXPECT_EQ(c3.placement.rotation, Eigen::Matrix3d::Identity());
+  EXPECT_EQ(c3.triangle, c.triangle);
   EXPECT_THAT(ParseUnits("feet"), StatusIs(absl::StatusCode::kInvalidArgument,
                                            HasSubstr("auto, mm, cm, in, m")));
   ASSERT_OK_AND_ASSIGN(double inch, ParseUnits("in"));

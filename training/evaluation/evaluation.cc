@@ -39,8 +39,12 @@ Method DeltaMethod() {
     if (SameTopology(tmpl, target)) {
       return DeltaTransfer(tmpl.positions, frames, target.positions);
     }
+    // Evaluation targets are subjects of a registered database: in the
+    // template's frame and millimetres.
+    CorrespondenceOptions options;
+    options.keep_pose = true;
     NFDT_ASSIGN_OR_RETURN(Correspondence c,
-                          ComputeCorrespondence(tmpl, target, {}));
+                          ComputeCorrespondence(tmpl, target, options));
     return DeltaTransfer(c, tmpl.positions, frames, target.positions);
   };
   return m;

@@ -44,7 +44,9 @@ Method MakeNfdtMethod(const std::string& model_path,
           "model template has ", shared->info().template_vertices,
           " vertices, the evaluation template ", tmpl.num_vertices()));
     }
-    absl::StatusOr<std::string> id = shared->RegisterTarget(target);
+    TargetOptions registered;  // database subjects: the template's frame
+    registered.keep_pose = true;
+    absl::StatusOr<std::string> id = shared->RegisterTarget(target, registered);
     if (!id.ok()) return id.status();
     absl::StatusOr<std::vector<Positions>> d = shared->Transfer(*id, frames);
     if (!d.ok()) return d.status();

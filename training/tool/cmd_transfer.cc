@@ -18,12 +18,16 @@ namespace {
 struct EngineFlags {
   std::string model, target, device = "cpu", units = "auto";
   int threads = 0, batch = 8;
+  bool keep_pose = false;
   void Add(FlagSet& flags) {
     flags.String("model", &model, "model file (nfdt train)", true);
     flags.String("target", &target, "target neutral mesh (any topology)", true);
     flags.String("target-units", &units,
                  "units of the target's coordinates (another topology): auto, "
                  "mm, cm, in or m; the output keeps them");
+    flags.Bool("keep-pose", &keep_pose,
+               "the target is in the template's frame and millimetres "
+               "already (a registered subject): use it as it is");
     flags.String("device", &device, "cpu, cuda or cuda:N");
     flags.Int("threads", &threads, "CPU threads (0: all)");
     flags.Int("batch", &batch, "frames per network batch");
@@ -48,6 +52,7 @@ absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
   *neutral = *std::move(mesh);
   TargetOptions to;
   to.unit_mm = *unit_mm;
+  to.keep_pose = f.keep_pose;
   absl::StatusOr<std::string> registered =
       (*engine)->RegisterTarget(*neutral, to);
   if (!registered.ok())
