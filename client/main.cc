@@ -180,12 +180,17 @@ struct TargetUnits {
                  "template's): auto (mm, cm or m from its size), mm, cm, in "
                  "or m; the output keeps them");
   }
-  absl::StatusOr<double> Value() const {
+  // Millimetres per unit into `unit_mm`; -1, or kExitUsage (said on stderr)
+  // for a name ParseUnits does not know.
+  int Resolve(double* unit_mm) const {
     absl::StatusOr<double> unit = nfdt::ParseUnits(name);
-    if (!unit.ok())
-      return absl::InvalidArgumentError(
-          absl::StrCat("--target-units: ", unit.status().message()));
-    return unit;
+    if (!unit.ok()) {
+      std::cerr << "nfdt-client: --target-units: " << unit.status().message()
+                << "\n";
+      return kExitUsage;
+    }
+    *unit_mm = *unit;
+    return -1;
   }
 };
 
@@ -199,17 +204,14 @@ int Register(const std::vector<std::string>& args) {
   flags.String("target", &target, "target neutral mesh", true);
   units.Declare(flags);
   if (int rc = ParseFlags(flags, args); rc >= 0) return rc;
-  auto unit_mm = units.Value();
-  if (!unit_mm.ok()) {
-    std::cerr << "nfdt-client: " << unit_mm.status().message() << "\n";
-    return kExitUsage;
-  }
+  double unit_mm = 0;
+  if (int rc = units.Resolve(&unit_mm); rc >= 0) return rc;
   auto neutral = nfdt::ReadMesh(target);
   if (!neutral.ok()) return Fail(neutral.status());
   auto client = common.Connect();
   if (!client.ok()) return Fail(client.status());
   std::string registration;
-  auto id = (*client)->RegisterTarget(*neutral, *unit_mm, &registration);
+  auto id = (*client)->RegisterTarget(*neutral, unit_mm, &registration);
   if (!id.ok()) return Fail(id.status());
   std::cout << *id << "\n";
   if (!registration.empty())
@@ -261,11 +263,8 @@ int RetargetCmd(const std::vector<std::string>& args) {
       return kExitUsage;
     }
   }
-  auto unit_mm = units.Value();
-  if (!unit_mm.ok()) {
-    std::cerr << "nfdt-client: " << unit_mm.status().message() << "\n";
-    return kExitUsage;
-  }
+  double unit_mm = 0;
+  if (int rc = units.Resolve(&unit_mm); rc >= 0) return rc;
   auto neutral = nfdt::ReadMesh(target);
   if (!neutral.ok()) return Fail(neutral.status());
   auto frames = nfdt::ReadFrames(frames_input);
@@ -282,7 +281,7 @@ int RetargetCmd(const std::vector<std::string>& args) {
   };
   nfdt::client::RetargetJob job;
   job.target_neutral = *neutral;
-  job.target_unit_mm = *unit_mm;
+  job.target_unit_mm = unit_mm;
   int64_t skipped = 0;
   for (int64_t i = first; i <= last; ++i) {
     if (resume && nfdt::FileExists(output_path(i))) {
@@ -363,16 +362,13 @@ int TransferRigCmd(const std::vector<std::string>& args) {
   units.Declare(flags);
   flags.String("out", &out, "output rig (.glb, or a folder)", true);
   if (int rc = ParseFlags(flags, args); rc >= 0) return rc;
-  auto unit_mm = units.Value();
-  if (!unit_mm.ok()) {
-    std::cerr << "nfdt-client: " << unit_mm.status().message() << "\n";
-    return kExitUsage;
-  }
+  double unit_mm = 0;
+  if (int rc = units.Resolve(&unit_mm); rc >= 0) return rc;
   auto neutral = nfdt::ReadMesh(target);
   if (!neutral.ok()) return Fail(neutral.status());
   auto client = common.Connect();
   if (!client.ok()) return Fail(client.status());
-  auto rig = (*client)->TransferRig(*neutral, *unit_mm);
+  auto rig = (*client)->TransferRig(*neutral, unit_mm);
   if (!rig.ok()) return Fail(rig.status());
   if (absl::Status s = nfdt::WriteRig(out, *rig); !s.ok()) return Fail(s);
   std::cout << "wrote " << rig->num_shapes() << " shapes to " << out << "\n";

@@ -381,19 +381,26 @@ IcpRun RunIcp(const TriangleAabbTree& target_tree, const Positions& points,
   return run;
 }
 
-absl::Status BuildTemplateTree(const Positions& template_positions,
-                               const Triangles& template_triangles,
-                               TriangleAabbTree* tree) {
-  for (int t = 0; t < template_triangles.rows(); ++t) {
+// INVALID_ARGUMENT naming `mesh` when a triangle's vertex is out of range.
+absl::Status CheckTriangles(const Triangles& triangles, Eigen::Index vertices,
+                            const char* mesh) {
+  for (int t = 0; t < triangles.rows(); ++t) {
     for (int k = 0; k < 3; ++k) {
-      const int v = template_triangles(t, k);
-      if (v < 0 || v >= template_positions.rows()) {
-        return absl::InvalidArgumentError(
-            absl::StrCat("template neutral: triangle ", t, " has vertex ", v,
-                         " out of range"));
+      const int v = triangles(t, k);
+      if (v < 0 || v >= vertices) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            mesh, ": triangle ", t, " has vertex ", v, " out of range"));
       }
     }
   }
+  return absl::OkStatus();
+}
+
+absl::Status BuildTemplateTree(const Positions& template_positions,
+                               const Triangles& template_triangles,
+                               TriangleAabbTree* tree) {
+  NFDT_RETURN_IF_ERROR(CheckTriangles(
+      template_triangles, template_positions.rows(), "template neutral"));
   tree->Build(template_positions, template_triangles);
   if (tree->num_triangles() == 0) {
     return absl::InvalidArgumentError(
@@ -431,16 +438,10 @@ absl::StatusOr<Alignment> AlignToTemplate(const Positions& template_positions,
     return absl::InvalidArgumentError(
         "alignment: a mesh has all its vertices at one point");
   }
-  for (int t = 0; t < target_triangles.rows(); ++t) {
-    for (int k = 0; k < 3; ++k) {
-      const int v = target_triangles(t, k);
-      if (v < 0 || v >= target_positions.rows()) {
-        return absl::InvalidArgumentError(
-            absl::StrCat("target neutral: triangle ", t, " has vertex ", v,
-                         " out of range"));
-      }
-    }
-  }
+  NFDT_RETURN_IF_ERROR(CheckTriangles(
+      template_triangles, template_positions.rows(), "template neutral"));
+  NFDT_RETURN_IF_ERROR(CheckTriangles(target_triangles, target_positions.rows(),
+                                      "target neutral"));
   // The template's points (a strided subset) and normals.
   const Positions all_normals =
       VertexNormals(template_positions, template_triangles);
@@ -725,6 +726,28 @@ std::vector<int> Correspondence::CoveredVertices() const {
   std::vector<int> out;
   for (int i = 0; i < num_target_vertices(); ++i) {
     if (coverage.size() == 0 || coverage[i] > 0) out.push_back(i);
+  }
+  return out;
+}
+
+Correspondence Correspondence::Rows(const std::vector<int>& rows) const {
+  Correspondence out;
+  out.num_template_vertices = num_template_vertices;
+  out.target_to_template = target_to_template;
+  out.placement = placement;
+  out.target_unit_mm = target_unit_mm;
+  out.template_triangles = template_triangles;
+  const Eigen::Index n = static_cast<Eigen::Index>(rows.size());
+  out.triangle.resize(rows.size());
+  out.barycentric.resize(n, 3);
+  out.distance_mm.resize(n);
+  if (coverage.size() > 0) out.coverage.resize(n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const int r = rows[k];
+    out.triangle[k] = triangle[r];
+    out.barycentric.row(k) = barycentric.row(r);
+    out.distance_mm[k] = distance_mm[r];
+    if (coverage.size() > 0) out.coverage[k] = coverage[r];
   }
   return out;
 }

@@ -205,6 +205,10 @@ struct Correspondence {
   // Indices of the target vertices with coverage > 0, ascending (all when
   // coverage is empty).
   std::vector<int> CoveredVertices() const;
+  // The correspondence of the target vertices `rows` only (indices into
+  // this one's; the same template, alignment and placement), e.g. of
+  // CoveredVertices().
+  Correspondence Rows(const std::vector<int>& rows) const;
   // Template-frame displacements (#Vtarget by 3, template millimetres) into
   // the target's frame and units, scaled by coverage: rotation undone,
   // millimetres divided by target_unit_mm. INVALID_ARGUMENT on a row count

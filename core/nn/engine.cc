@@ -34,38 +34,20 @@ using nn::FeaturesF;
 
 const char* const kAxis[3] = {"x", "y", "z"};
 
-// What a registered target keeps: its neutral, the template neutral at its
-// vertices, the correspondence (absent for the template's own topology) and
-// the target encoding on the device.
-// Another topology runs the network on the target vertices the template
-// covers only (`tokens`), placed in the template frame at their own size.
+// What a registered target keeps: its neutral, the target vertices the
+// network sees (`tokens`: all for the template's own topology; for another,
+// those the template's face covers, with their correspondence), the template
+// neutral at them and the target encoding on the device.
 struct Target {
   Mesh neutral;
   bool same_topology = true;
-  Correspondence correspondence;  // all target vertices
-  Correspondence at_tokens;       // its rows of `tokens`
-  std::vector<int> tokens;        // target vertices the network sees
-  Positions template_at_tokens;   // #tokens by 3, mm
-  torch::Tensor code;             // [1, #tokens, D] on the device
-  std::string report;             // how it was registered
+  std::vector<int> tokens;       // another topology: target vertex indices
+  Correspondence at_tokens;      // another topology: of `tokens` only
+  Positions template_at_tokens;  // #tokens by 3, mm
+  torch::Tensor code;            // [1, #tokens, D] on the device
+  std::string report;            // how it was registered
   int64_t bytes = 0;
 };
-
-// The rows `rows` of a correspondence (plain data).
-Correspondence SelectRows(const Correspondence& c,
-                          const std::vector<int>& rows) {
-  Correspondence out;
-  out.num_template_vertices = c.num_template_vertices;
-  out.template_triangles = c.template_triangles;
-  out.triangle.resize(rows.size());
-  out.barycentric.resize(static_cast<Eigen::Index>(rows.size()), 3);
-  for (size_t k = 0; k < rows.size(); ++k) {
-    out.triangle[k] = c.triangle[rows[k]];
-    out.barycentric.row(static_cast<Eigen::Index>(k)) =
-        c.barycentric.row(rows[k]);
-  }
-  return out;
-}
 
 class TorchEngine : public Engine {
  public:
@@ -134,20 +116,19 @@ class TorchEngine : public Engine {
       options.keep_pose = target_options.keep_pose;
       CorrespondenceSummary summary;
       NFDT_ASSIGN_OR_RETURN(
-          target->correspondence,
+          Correspondence correspondence,
           ComputeCorrespondence(tmpl, neutral, options, &summary));
       target->report = summary.BriefReport();
-      target->tokens = target->correspondence.CoveredVertices();
-      target->at_tokens = SelectRows(target->correspondence, target->tokens);
+      target->tokens = correspondence.CoveredVertices();
+      target->at_tokens = correspondence.Rows(target->tokens);
       NFDT_ASSIGN_OR_RETURN(
           target->template_at_tokens,
           target->at_tokens.InterpolatePositions(tmpl.positions));
-      const Positions all_placed =
-          target->correspondence.placement.Apply(neutral.positions);
       placed.resize(static_cast<Eigen::Index>(target->tokens.size()), 3);
       for (size_t k = 0; k < target->tokens.size(); ++k)
         placed.row(static_cast<Eigen::Index>(k)) =
-            all_placed.row(target->tokens[k]);
+            neutral.positions.row(target->tokens[k]);
+      placed = correspondence.placement.Apply(placed);
     }
     FeaturesF features =
         nn::TargetFeatures(model_.config, placed, target->template_at_tokens);
@@ -163,7 +144,8 @@ class TorchEngine : public Engine {
     }));
     target->bytes = target->code.numel() * 4 + neutral.positions.size() * 8 +
                     target->template_at_tokens.size() * 8 +
-                    target->correspondence.barycentric.size() * 12 * 2;
+                    target->at_tokens.barycentric.size() * 12 +
+                    target->tokens.size() * 4;
     std::lock_guard<std::mutex> lock(mutex_);
     if (Touch(id) == nullptr) {
       lru_.push_front(id);
@@ -261,11 +243,13 @@ class TorchEngine : public Engine {
           out[begin + b] = std::move(d);
           continue;
         }
-        // Back to every target vertex, its frame and units (uncovered: 0).
+        // Into the target's frame and units, then back to every target
+        // vertex (uncovered ones do not move).
+        NFDT_ASSIGN_OR_RETURN(Positions moved,
+                              target->at_tokens.ToTargetDisplacements(d));
         Positions all = Positions::Zero(target->neutral.num_vertices(), 3);
-        for (int k = 0; k < nt; ++k) all.row(target->tokens[k]) = d.row(k);
-        NFDT_ASSIGN_OR_RETURN(
-            out[begin + b], target->correspondence.ToTargetDisplacements(all));
+        for (int k = 0; k < nt; ++k) all.row(target->tokens[k]) = moved.row(k);
+        out[begin + b] = std::move(all);
       }
     }
     return out;
