@@ -15,6 +15,9 @@ mkdir -p "$WORK" "$ROOT/models"
 # training people instead of 100: what the network must learn is how a face's
 # shape sets its way of moving, and that needs many faces more than many
 # expressions of each (measured: 160 people x 12 expressions beat 34 x 50).
+# Every person performs the same 36 prompts (the world's default, as in a
+# capture session), each in their own way, which lets training below put the
+# prompt's consensus on the template side.
 [ -d "$WORK/world" ] || "$NFDT" synth --out "$WORK/world" --seed 1 \
   --subjects 420 --heldout 20 --expressions 36 --sequences 0 --eval-subjects 0
 "$NFDT" datagen --template "$WORK/world/template/rig" --database "$WORK/world/database" \
@@ -26,12 +29,17 @@ mkdir -p "$WORK" "$ROOT/models"
 # random subsets of 384 vertices per sample, delta-skip output with its
 # correction gated to where the template moves (0.3 mm), 6 Fourier position
 # bands, 60 epochs of 1024 samples (61k samples at 38 samples/s measured:
-# 27 min on 2 cores).
+# 27 min on 2 cores). Half the samples take their prompt's consensus (the mean
+# T* over the training people) as the template side, so the network learns a
+# person's own way of moving from their neutral instead of reading it from T*
+# (a 15-epoch probe on 200 people: 0.95x / 0.90x delta on the eval set's
+# static / sequence rows, against 1.03x / 1.01x without).
 "$NFDT" train --dataset "$WORK/dataset" --template-rig "$WORK/world/template/rig" \
   --out "$ROOT/models/default.nfdt" --checkpoint "$WORK/default.ckpt" --resume \
   --log "$ROOT/models/default.csv" --plot "$ROOT/models/default.png" \
   --width 64 --blocks 3 --heads 4 --mlp-ratio 2 --attention induced --inducing 64 --delta-skip --correction-gate 0.3 --position-bands 6 \
   --vertex-subset 384 --batch 8 --epochs 60 --samples-per-epoch 1024 \
+  --consensus-fraction 0.5 \
   --lr 1e-3 --final-lr 0.05 --warmup 100 --validation-samples 48 \
   --seed 1 --threads 2 --device cpu \
   --notes "recipes/default_model.sh"

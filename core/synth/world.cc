@@ -91,6 +91,15 @@ Activations RandomCombination(uint64_t seed) {
   return a;
 }
 
+Activations PerformPrompt(const Activations& prompt, uint64_t seed) {
+  Rng rng(seed);
+  Activations a = prompt;
+  for (int k = 0; k < a.size(); ++k) {
+    if (a(k) > 0) a(k) = std::clamp(a(k) * (1 + 0.15 * rng.Normal()), 0.0, 1.0);
+  }
+  return a;
+}
+
 std::vector<Activations> RandomPerformance(uint64_t seed, int frames) {
   Rng rng(seed);
   const int n = NumActionUnits();
@@ -138,6 +147,11 @@ World::World(const WorldOptions& options) : options_(options) {
   // Training and held-out subjects draw from separate streams, so a world
   // with more training subjects (the default model's recipe) has the same
   // held-out people as the default world: they are never trained on.
+  std::vector<Activations> prompts;
+  Rng prompt_rng = Rng::Stream(seed, 102);
+  for (int e = 0; e < options.expressions; ++e) {
+    prompts.push_back(RandomCombination(prompt_rng.Next()));
+  }
   Rng train_rng = Rng::Stream(seed, 100);
   Rng heldout_rng = Rng::Stream(seed, 101);
   for (int s = 0; s < options.subjects; ++s) {
@@ -148,8 +162,11 @@ World::World(const WorldOptions& options) : options_(options) {
     subject.identity = SampleIdentity(rng.Next());
     Rng srng(rng.Next());
     for (int e = 0; e < options.expressions; ++e) {
+      const uint64_t draw = srng.Next();
       subject.expressions.push_back(
-          {Numbered("expr_", e, 2), RandomCombination(srng.Next())});
+          {Numbered("expr_", e, 2), options.shared_prompts
+                                        ? PerformPrompt(prompts[e], draw)
+                                        : RandomCombination(draw)});
       RigidMotion m;
       if (options.head_motion) {
         const double deg = kPi / 180;

@@ -30,6 +30,11 @@ struct WorldOptions {
   int eval_subjects = -1;      // held-out subjects in eval/; -1: all
   bool head_motion = true;     // small rigid head motion on database captures
   int eval_static_extra = 24;  // random combinations after the single units
+  // Database static expressions from one prompt list shared by every subject
+  // (as a capture session asks each person for the same expressions), each
+  // person performing a prompt with their own intensity per unit; false:
+  // every subject draws its own random combinations.
+  bool shared_prompts = true;
 
   // INVALID_ARGUMENT naming the field when a count is out of range.
   absl::Status Validate() const;
@@ -131,6 +136,9 @@ class World {
 
 // A random sparse combination of 1-4 units (mirrored pairs often together).
 Activations RandomCombination(uint64_t seed);
+// A person performing `prompt`: each active unit's activation scaled by
+// 1 + 0.15 N(0, 1), clamped to [0, 1].
+Activations PerformPrompt(const Activations& prompt, uint64_t seed);
 // Smooth activation curves over `frames` frames, a few units at a time.
 std::vector<Activations> RandomPerformance(uint64_t seed, int frames);
 

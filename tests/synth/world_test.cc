@@ -214,6 +214,39 @@ TEST(WorldTest, DeterministicForASeed) {
             PositionsHash(da.neutral.positions));
 }
 
+TEST(WorldTest, DatabaseSubjectsPerformOnePromptListEachTheirOwnWay) {
+  const World world(SmallWorld());
+  const auto& subjects = world.subjects();
+  int differ = 0;
+  for (int e = 0; e < SmallWorld().expressions; ++e) {
+    const Activations& a = subjects[0].expressions[e].activations;
+    for (size_t s = 1; s < subjects.size(); ++s) {
+      const Activations& b = subjects[s].expressions[e].activations;
+      EXPECT_EQ(subjects[s].expressions[e].name,
+                subjects[0].expressions[e].name);
+      for (int k = 0; k < a.size(); ++k) {
+        // The same units of one prompt, intensities within 1 +- 4 sigma.
+        EXPECT_EQ(a(k) > 0, b(k) > 0) << "prompt " << e << " unit " << k;
+        if (a(k) > 0.05 && b(k) > 0.05 && b(k) < 1 && a(k) < 1) {
+          EXPECT_LT(std::abs(std::log(b(k) / a(k))), std::log(1.6 / 0.4));
+        }
+      }
+      differ += (a - b).norm() > 1e-3;
+    }
+  }
+  EXPECT_GT(differ, 0);  // people do a prompt their own way
+  WorldOptions own = SmallWorld();
+  own.shared_prompts = false;
+  const World random(own);
+  int same_units = 0;
+  for (int e = 0; e < own.expressions; ++e) {
+    const Activations& a = random.subjects()[0].expressions[e].activations;
+    const Activations& b = random.subjects()[1].expressions[e].activations;
+    same_units += ((a.array() > 0) == (b.array() > 0)).all();
+  }
+  EXPECT_LT(same_units, own.expressions);
+}
+
 TEST(WorldTest, DatabaseCarriesSmallRigidHeadMotionTruthNone) {
   const World world(SmallWorld());
   const Subject& s = world.subjects()[0];

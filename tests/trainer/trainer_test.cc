@@ -2,6 +2,7 @@
 #include "training/trainer/trainer.h"
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "core/base/files.h"
@@ -139,6 +140,117 @@ TEST(TrainerTest, DeterministicForASeedAndResumeMatchesUninterrupted) {
   ASSERT_OK(Train(d).status());
   ASSERT_OK_AND_ASSIGN(nn::ModelFile md, nn::ReadModelFile(d.output_path));
   EXPECT_NE(nn::WeightsId(ma.weights), nn::WeightsId(md.weights));
+}
+
+// A database whose people performed one prompt list, where datagen's T*
+// keeps each person's own gain (the part of their motion the template's
+// blendshapes can imitate): 6 train subjects and a held-out one, prompts
+// e0..e5. The held-out person (gain 1.75, inside the training range) has as
+// truth their neutral plus the field at their own gain, which follows from
+// their bump.
+constexpr int kPromptSubjects = 7, kHeldOut = 5;
+double PromptGain(int s) { return 0.5 + 0.25 * s; }
+double PromptBump(int s) { return 6 + 3 * s; }
+Positions PromptField(const Positions& p, int e) {
+  return Field(p, -5 + 2 * e);
+}
+std::string MakePromptDataset(const std::string& name) {
+  const std::string folder =
+      std::string(::testing::TempDir()) + "/trainer_" + name;
+  const Mesh tmpl = GridPatch(6, 10);
+  DatasetWriter writer;
+  EXPECT_OK(writer.Open(folder, tmpl));
+  for (int s = 0; s < kPromptSubjects; ++s) {
+    ShardData shard;
+    shard.subject = "subject_" + std::to_string(s);
+    shard.split = s == kHeldOut ? "heldout" : "train";
+    shard.subject_neutral = GridPatch(6, PromptBump(s));
+    for (int e = 0; e < 6; ++e) {
+      ShardSample sample;
+      sample.name = "expressions/e" + std::to_string(e);
+      sample.template_expression =
+          tmpl.positions + PromptField(tmpl.positions, e) * PromptGain(s);
+      sample.subject_expression =
+          shard.subject_neutral.positions +
+          PromptField(shard.subject_neutral.positions, e) * PromptGain(s);
+      shard.samples.push_back(sample);
+    }
+    EXPECT_OK(writer.WriteShard(shard));
+  }
+  EXPECT_OK(writer.Finish());
+  return folder;
+}
+
+// Mean error of a model on the held-out person when the template side is
+// the mean of the training people's T* (what the template does: gain 1.17
+// against the held-out person's 1.75).
+double HeldOutErrorOnConsensus(const std::string& model) {
+  auto engine = Engine::Load(model, {});
+  EXPECT_OK(engine.status());
+  const Mesh tmpl = GridPatch(6, 10);
+  const Mesh neutral = GridPatch(6, PromptBump(kHeldOut));
+  auto id = (*engine)->RegisterTarget(neutral);
+  EXPECT_OK(id.status());
+  double mean_gain = 0;
+  for (int s = 0; s < kPromptSubjects; ++s)
+    if (s != kHeldOut) mean_gain += PromptGain(s) / (kPromptSubjects - 1);
+  std::vector<Positions> frames;
+  for (int e = 0; e < 6; ++e)
+    frames.push_back(tmpl.positions +
+                     PromptField(tmpl.positions, e) * mean_gain);
+  auto out = (*engine)->Transfer(*id, frames);
+  EXPECT_OK(out.status());
+  double sum = 0;
+  for (int e = 0; e < 6; ++e)
+    sum +=
+        ((*out)[e] - PromptField(neutral.positions, e) * PromptGain(kHeldOut))
+            .rowwise()
+            .norm()
+            .mean();
+  return sum / 6;
+}
+
+TEST(TrainerTest, ConsensusTemplateSideTeachesAPersonsOwnGainFromTheNeutral) {
+  const std::string data = MakePromptDataset("prompts");
+  TrainerOptions own = Tiny(data, "own.nfdt");
+  own.epochs = 60;
+  own.learning_rate = 1e-2;
+  own.batch_size = 6;
+  own.vertex_subset = 0;
+  own.model.width = 32;
+  own.model.heads = 4;
+  TrainerOptions consensus = own;
+  consensus.output_path = std::string(::testing::TempDir()) + "/cons.nfdt";
+  // All consensus: here own T* equals the person's motion exactly, so mixed
+  // in it pins the output to the input's gain (the recipe mixes on a world
+  // where T* is only close).
+  consensus.consensus_fraction = 1.0;
+  consensus.consensus_min_subjects = 6;
+  ASSERT_OK_AND_ASSIGN(TrainerSummary so, Train(own));
+  ASSERT_OK_AND_ASSIGN(TrainerSummary sc, Train(consensus));
+  EXPECT_EQ(so.consensus_prompts, 0);
+  EXPECT_EQ(sc.consensus_prompts, 6);
+  EXPECT_NE(sc.BriefReport().find("6 prompts with a consensus"),
+            std::string::npos);
+  // Trained on its own T* only, a model passes the template side's gain
+  // through; the consensus-trained one learned the person's from S0.
+  const double e_own = HeldOutErrorOnConsensus(own.output_path);
+  const double e_consensus = HeldOutErrorOnConsensus(consensus.output_path);
+  std::printf(
+      "held-out error, template side the consensus: own T* %.3f mm, "
+      "with consensus %.3f mm\n",
+      e_own, e_consensus);
+  EXPECT_LT(e_consensus, 0.7 * e_own);
+
+  TrainerOptions too_few = consensus;
+  too_few.consensus_min_subjects = 7;  // only 6 training people
+  EXPECT_THAT(Train(too_few), StatusIs(absl::StatusCode::kFailedPrecondition));
+  TrainerOptions bad = consensus;
+  bad.consensus_fraction = 1.5;
+  EXPECT_THAT(Train(bad), StatusIs(absl::StatusCode::kInvalidArgument));
+  bad.consensus_fraction = 1.0;
+  bad.consensus_min_subjects = 1;
+  EXPECT_THAT(Train(bad), StatusIs(absl::StatusCode::kInvalidArgument));
 }
 
 TEST(TrainerTest, ZeroEpochsWritesUntrainedModelAndErrorsAreClear) {

@@ -127,6 +127,7 @@ absl::Status WriteManifest(const World& world, const std::string& out) {
                    {"rig_folder", "template/rig"},
                    {"topology", "template"}};
   m["head_motion"] = o.head_motion;
+  m["shared_prompts"] = o.shared_prompts;
   json subjects = json::array();
   for (const synth::Subject& s : world.subjects()) {
     json e = json::array(), q = json::array();
@@ -185,7 +186,7 @@ int RunSynth(const std::vector<std::string>& args) {
   std::string out, res = "lo";
   int seed = 1, subjects = 120, heldout = -1, expressions = 40, sequences = 2,
       frames = 60, eval_subjects = -1, threads = 0;
-  bool head_motion = true;
+  bool head_motion = true, shared_prompts = true;
   flags.String("out", &out, "output folder (the world)", /*required=*/true);
   flags.Int("seed", &seed, "random seed (same seed, same world)");
   flags.Int("subjects", &subjects, "database subjects (train + held out)");
@@ -198,6 +199,9 @@ int RunSynth(const std::vector<std::string>& args) {
             "held-out subjects in eval/ (-1: all); small for tests and CI");
   flags.Bool("head-motion", &head_motion,
              "small rigid head motion on database captures");
+  flags.Bool("shared-prompts", &shared_prompts,
+             "database expressions from one prompt list for every subject "
+             "(each performing it with their own intensities)");
   flags.Int("threads", &threads,
             "worker threads (0: three per core, writing waits on the disk)");
   if (int rc = ParseOrExit(flags, args); rc >= 0) return rc;
@@ -210,6 +214,7 @@ int RunSynth(const std::vector<std::string>& args) {
   if (!r.ok()) return Fail(r.status());
   options.resolution = *r;
   options.expressions = expressions;
+  options.shared_prompts = shared_prompts;
   options.sequences = sequences;
   options.sequence_frames = frames;
   options.eval_subjects = eval_subjects;

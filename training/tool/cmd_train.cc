@@ -34,6 +34,12 @@ int RunTrain(const std::vector<std::string>& args) {
   flags.Int("batch", &o.batch_size, "samples per step");
   flags.Int("vertex-subset", &o.vertex_subset,
             "random vertices per training sample (0: all)");
+  flags.Double("consensus-fraction", &o.consensus_fraction,
+               "fraction of samples whose template side is the mean T* of "
+               "their prompt over the training subjects (a database whose "
+               "people performed one prompt list)");
+  flags.Int("consensus-min-subjects", &o.consensus_min_subjects,
+            "training subjects a prompt name needs for a consensus");
   flags.Double("lr", &o.learning_rate, "peak learning rate (Adam)");
   flags.Double("final-lr", &o.final_learning_rate_fraction,
                "cosine decay floor, as a fraction of --lr");

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <memory>
 #include <numeric>
 #include <random>
@@ -36,6 +37,10 @@ absl::Status TrainerOptions::Validate() const {
   if (samples_per_epoch < 0) return bad("samples_per_epoch must be >= 0");
   if (batch_size < 1) return bad("batch_size must be >= 1");
   if (vertex_subset < 0) return bad("vertex_subset must be >= 0");
+  if (!(consensus_fraction >= 0 && consensus_fraction <= 1))
+    return bad("consensus_fraction must be in [0, 1]");
+  if (consensus_min_subjects < 2)
+    return bad("consensus_min_subjects must be >= 2");
   if (!(learning_rate > 0)) return bad("learning_rate must be > 0");
   if (final_learning_rate_fraction < 0 || final_learning_rate_fraction > 1)
     return bad("final_learning_rate_fraction must be in [0, 1]");
@@ -48,13 +53,20 @@ absl::Status TrainerOptions::Validate() const {
 
 std::string TrainerSummary::BriefReport() const {
   return absl::StrFormat(
-      "trained %d epochs (%d in the model), %d steps, %.1fs, %.1f samples/s; "
-      "%d train samples (%d subjects), %d held-out (%d subjects), %d template "
-      "vertices, %d parameters; validation error %.3f mm (untrained %.3f mm)",
-      epochs_run, epochs_total, steps, seconds, samples_per_second,
-      train_samples, train_subjects, heldout_samples, heldout_subjects,
-      template_vertices, parameters, final_validation_error_mm,
-      initial_validation_error_mm);
+             "trained %d epochs (%d in the model), %d steps, %.1fs, %.1f "
+             "samples/s; "
+             "%d train samples (%d subjects), %d held-out (%d subjects), %d "
+             "template "
+             "vertices, %d parameters; validation error %.3f mm (untrained "
+             "%.3f mm)",
+             epochs_run, epochs_total, steps, seconds, samples_per_second,
+             train_samples, train_subjects, heldout_samples, heldout_subjects,
+             template_vertices, parameters, final_validation_error_mm,
+             initial_validation_error_mm) +
+         (consensus_prompts > 0
+              ? absl::StrFormat("; %d prompts with a consensus template side",
+                                consensus_prompts)
+              : std::string());
 }
 
 namespace {
@@ -66,9 +78,42 @@ struct Samples {
     int shard;
     PositionsF template_expression;  // T*
     PositionsF subject_expression;   // S_P
+    int consensus = -1;              // into `consensus`; -1: none
   };
-  std::vector<Item> items;  // in dataset sample order
+  std::vector<Item> items;            // in dataset sample order
+  std::vector<PositionsF> consensus;  // per prompt name, #Vt by 3 mm
 };
+
+// Fills consensus and Item::consensus (TrainerOptions::consensus_fraction):
+// per static sample name, the mean T* over the training split's samples of
+// that name, for names held by at least `min_subjects` training subjects.
+// Returns the number of prompts found.
+int BuildConsensus(const DatasetReader& reader, int min_subjects,
+                   Samples* all) {
+  std::map<std::string, std::vector<int>> by_name;  // name -> train items
+  const auto& refs = reader.samples();
+  for (size_t i = 0; i < refs.size(); ++i) {
+    const ShardInfo& info = reader.shards()[refs[i].shard];
+    const std::string& name = info.sample_names[refs[i].index];
+    if (info.split == "train" && !IsSequenceName(name))
+      by_name[name].push_back(static_cast<int>(i));
+  }
+  std::map<std::string, int> index;
+  for (const auto& [name, items] : by_name) {
+    if (static_cast<int>(items.size()) < min_subjects) continue;
+    Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(
+        all->items[items[0]].template_expression.rows(), 3);
+    for (int i : items) sum += all->items[i].template_expression.cast<double>();
+    index[name] = static_cast<int>(all->consensus.size());
+    all->consensus.push_back((sum / items.size()).cast<float>());
+  }
+  for (size_t i = 0; i < refs.size(); ++i) {
+    const ShardInfo& info = reader.shards()[refs[i].shard];
+    auto it = index.find(info.sample_names[refs[i].index]);
+    if (it != index.end()) all->items[i].consensus = it->second;
+  }
+  return static_cast<int>(all->consensus.size());
+}
 
 absl::StatusOr<Samples> LoadAll(const DatasetReader& reader, int threads) {
   Samples all;
@@ -98,18 +143,23 @@ absl::StatusOr<Samples> LoadAll(const DatasetReader& reader, int threads) {
   return all;
 }
 
-// Appends one sample's features over `vertices` to the batch.
+// Appends one sample's features over `vertices` to the batch; with
+// `consensus` its template side is its prompt's consensus (when it has one).
 void AddToBatch(const nn::ModelConfig& config, const PositionsF& t0,
                 const Samples& samples, int index,
-                const std::vector<int>& vertices, nn::Batch* batch) {
+                const std::vector<int>& vertices, nn::Batch* batch,
+                bool consensus = false) {
   const Samples::Item& item = samples.items[index];
   const PositionsF& s0 = samples.neutrals[item.shard];
+  const PositionsF& template_side = consensus && item.consensus >= 0
+                                        ? samples.consensus[item.consensus]
+                                        : item.template_expression;
   const int n = static_cast<int>(vertices.size());
   PositionsF t0s(n, 3), tss(n, 3), s0s(n, 3);
   for (int i = 0; i < n; ++i) {
     const int v = vertices[i];
     t0s.row(i) = t0.row(v);
-    tss.row(i) = item.template_expression.row(v);
+    tss.row(i) = template_side.row(v);
     s0s.row(i) = s0.row(v);
   }
   nn::FeaturesF tf = nn::TemplateFeatures(config, t0s, tss);
@@ -242,10 +292,20 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
     return absl::FailedPreconditionError(
         absl::StrCat(o.dataset_dir, ": no training samples (split 'train')"));
   NFDT_ASSIGN_OR_RETURN(Samples samples, LoadAll(reader, o.threads));
+  TrainerSummary summary;
+  if (o.consensus_fraction > 0) {
+    summary.consensus_prompts =
+        BuildConsensus(reader, o.consensus_min_subjects, &samples);
+    if (summary.consensus_prompts == 0)
+      return absl::FailedPreconditionError(absl::StrCat(
+          o.dataset_dir, ": consensus_fraction ", o.consensus_fraction,
+          " needs static expressions of the same name from at least ",
+          o.consensus_min_subjects,
+          " training subjects (a shared prompt list); none found"));
+  }
   const PositionsF t0 = dataset_template.positions.cast<float>();
   const int nv = reader.template_vertices();
 
-  TrainerSummary summary;
   summary.train_samples = static_cast<int>(train.size());
   summary.heldout_samples = static_cast<int>(heldout.size());
   for (const ShardInfo& s : reader.shards())
@@ -297,6 +357,8 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
   }
 
   // Validation set: fixed held-out samples and vertex subsets for every epoch.
+  // With consensus training their template side is the consensus too: the
+  // held-out people doing what the template does, as at inference.
   std::vector<nn::Batch> validation;
   {
     std::mt19937_64 rng(o.seed * 7919 + 17);
@@ -310,7 +372,7 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
       if (i % o.batch_size == 0) validation.emplace_back();
       AddToBatch(o.model, t0, samples, pick[i],
                  VertexSubset(nv, o.validation_vertices, rng),
-                 &validation.back());
+                 &validation.back(), o.consensus_fraction > 0);
     }
   }
   auto validate = [&]() -> absl::StatusOr<double> {
@@ -363,9 +425,14 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
     for (int begin = 0; begin < per_epoch; begin += o.batch_size) {
       nn::Batch batch;
       const int end = std::min(per_epoch, begin + o.batch_size);
-      for (int i = begin; i < end; ++i)
+      for (int i = begin; i < end; ++i) {
+        // Drawn only when asked for, so runs without it keep their stream.
+        const bool consensus =
+            o.consensus_fraction > 0 && std::uniform_real_distribution<double>(
+                                            0, 1)(rng) < o.consensus_fraction;
         AddToBatch(o.model, t0, samples, order[i],
-                   VertexSubset(nv, o.vertex_subset, rng), &batch);
+                   VertexSubset(nv, o.vertex_subset, rng), &batch, consensus);
+      }
       lr = LearningRate(o, step, total_steps);
       NFDT_ASSIGN_OR_RETURN(double loss, learner->Step(batch, lr));
       loss_sum += loss * batch.samples;

@@ -37,6 +37,20 @@ struct TrainerOptions {
   int samples_per_epoch = 0;  // training samples drawn per epoch (0: all)
   int batch_size = 8;
   int vertex_subset = 0;  // random vertices per sample (0: all)
+  // Fraction of training samples whose template side is their prompt's
+  // consensus instead of their own T*: the mean T* over the training subjects'
+  // static samples of the same name (a capture database whose people were
+  // asked for the same expressions). Datagen's T* keeps the part of a
+  // person's way of moving that the template's blendshapes can imitate, so a
+  // network trained on it alone passes that part through instead of learning
+  // it from the neutral; with the consensus in, the template side is what
+  // the template does and the person's own motion has to come from S0, as at
+  // inference. Names held by fewer than `consensus_min_subjects` training
+  // subjects, and sequence frames, keep their own T*. Validation then takes
+  // the consensus too (held-out people, the template side what the template
+  // does: the situation at inference).
+  double consensus_fraction = 0;
+  int consensus_min_subjects = 10;
   double learning_rate = 1e-3;
   double final_learning_rate_fraction = 0.05;  // cosine decay to lr * this
   int warmup_steps = 100;
@@ -77,6 +91,7 @@ struct TrainerSummary {
   int train_subjects = 0, heldout_subjects = 0;
   int train_samples = 0, heldout_samples = 0;
   int template_vertices = 0;
+  int consensus_prompts = 0;  // prompts with a consensus template side
   long long parameters = 0;
   double initial_validation_error_mm = -1;  // before any training
   double final_validation_error_mm = -1;
