@@ -52,21 +52,19 @@ absl::Status TrainerOptions::Validate() const {
 }
 
 std::string TrainerSummary::BriefReport() const {
-  return absl::StrFormat(
-             "trained %d epochs (%d in the model), %d steps, %.1fs, %.1f "
-             "samples/s; "
-             "%d train samples (%d subjects), %d held-out (%d subjects), %d "
-             "template "
-             "vertices, %d parameters; validation error %.3f mm (untrained "
-             "%.3f mm)",
-             epochs_run, epochs_total, steps, seconds, samples_per_second,
-             train_samples, train_subjects, heldout_samples, heldout_subjects,
-             template_vertices, parameters, final_validation_error_mm,
-             initial_validation_error_mm) +
-         (consensus_prompts > 0
-              ? absl::StrFormat("; %d prompts with a consensus template side",
-                                consensus_prompts)
-              : std::string());
+  std::string report = absl::StrFormat(
+      "trained %d epochs (%d in the model), %d steps, %.1fs, %.1f samples/s; "
+      "%d train samples (%d subjects), %d held-out (%d subjects), %d template "
+      "vertices, %d parameters; validation error %.3f mm (untrained %.3f mm)",
+      epochs_run, epochs_total, steps, seconds, samples_per_second,
+      train_samples, train_subjects, heldout_samples, heldout_subjects,
+      template_vertices, parameters, final_validation_error_mm,
+      initial_validation_error_mm);
+  if (consensus_prompts > 0)
+    absl::StrAppendFormat(&report,
+                          "; %d prompts with a consensus template side",
+                          consensus_prompts);
+  return report;
 }
 
 namespace {
