@@ -144,14 +144,16 @@ World::World(const WorldOptions& options) : options_(options) {
 
   const int heldout =
       options.heldout < 0 ? options.subjects / 6 : options.heldout;
-  // Training and held-out subjects draw from separate streams, so a world
-  // with more training subjects (the default model's recipe) has the same
-  // held-out people as the default world: they are never trained on.
+  // The database's prompt list (WorldOptions::shared_prompts), from a stream
+  // of its own: the subjects' draws below are the same with or without it.
   std::vector<Activations> prompts;
   Rng prompt_rng = Rng::Stream(seed, 102);
   for (int e = 0; e < options.expressions; ++e) {
     prompts.push_back(RandomCombination(prompt_rng.Next()));
   }
+  // Training and held-out subjects draw from separate streams, so a world
+  // with more training subjects (the default model's recipe) has the same
+  // held-out people as the default world: they are never trained on.
   Rng train_rng = Rng::Stream(seed, 100);
   Rng heldout_rng = Rng::Stream(seed, 101);
   for (int s = 0; s < options.subjects; ++s) {
