@@ -230,6 +230,17 @@ TEST(TrainerTest, ConsensusTemplateSideTeachesAPersonsOwnGainFromTheNeutral) {
   ASSERT_OK_AND_ASSIGN(TrainerSummary sc, Train(consensus));
   EXPECT_EQ(so.consensus_prompts, 0);
   EXPECT_EQ(sc.consensus_prompts, 6);
+  // Consensus validation and, beside it, the same samples with own T*.
+  EXPECT_EQ(so.history.back().validation_own_mm, -1);
+  EXPECT_GE(sc.history.back().validation_own_mm, 0);
+  EXPECT_NE(sc.history.back().validation_own_mm,
+            sc.history.back().validation_error_mm);
+  ASSERT_OK_AND_ASSIGN(std::string csv,
+                       ReadFileToString(consensus.output_path + ".csv"));
+  EXPECT_EQ(csv.rfind("epoch,steps,train_rms_mm,validation_error_mm,"
+                      "learning_rate,seconds,validation_own_mm\n",
+                      0),
+            0u);
   EXPECT_NE(sc.BriefReport().find("6 prompts with a consensus"),
             std::string::npos);
   // Trained on its own T* only, a model passes the template side's gain

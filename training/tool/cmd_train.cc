@@ -96,10 +96,15 @@ int RunTrain(const std::vector<std::string>& args) {
     return Fail(s.status());
   }
   std::printf("%s\n", s->BriefReport().c_str());
-  std::printf("epoch  train_rms_mm  validation_mm  lr\n");
-  for (const auto& r : s->history)
-    std::printf("%5d  %12.4f  %13.4f  %.3g\n", r.epoch, r.train_rms_mm,
-                r.validation_error_mm, r.learning_rate);
+  const bool own = s->consensus_prompts > 0;
+  std::printf("epoch  train_rms_mm  validation_mm  %slr\n",
+              own ? "own_tstar_mm  " : "");
+  for (const auto& r : s->history) {
+    std::printf("%5d  %12.4f  %13.4f  ", r.epoch, r.train_rms_mm,
+                r.validation_error_mm);
+    if (own) std::printf("%12.4f  ", r.validation_own_mm);
+    std::printf("%.3g\n", r.learning_rate);
+  }
   std::printf("wrote %s\n", o.output_path.c_str());
   return kExitOk;
 }

@@ -60,10 +60,14 @@ std::string TrainerSummary::BriefReport() const {
       train_samples, train_subjects, heldout_samples, heldout_subjects,
       template_vertices, parameters, final_validation_error_mm,
       initial_validation_error_mm);
-  if (consensus_prompts > 0)
+  if (consensus_prompts > 0) {
     absl::StrAppendFormat(&report,
                           "; %d prompts with a consensus template side",
                           consensus_prompts);
+    if (!history.empty() && history.back().validation_own_mm >= 0)
+      absl::StrAppendFormat(&report, ", validation with own T* %.3f mm",
+                            history.back().validation_own_mm);
+  }
   return report;
 }
 
@@ -204,11 +208,12 @@ double LearningRate(const TrainerOptions& o, long long step, long long total) {
 
 std::string HistoryCsv(const std::vector<EpochRecord>& history) {
   std::string csv =
-      "epoch,steps,train_rms_mm,validation_error_mm,learning_rate,seconds\n";
+      "epoch,steps,train_rms_mm,validation_error_mm,learning_rate,seconds,"
+      "validation_own_mm\n";
   for (const EpochRecord& r : history)
-    absl::StrAppendFormat(&csv, "%d,%d,%.6f,%.6f,%.6g,%.2f\n", r.epoch, r.steps,
-                          r.train_rms_mm, r.validation_error_mm,
-                          r.learning_rate, r.seconds);
+    absl::StrAppendFormat(&csv, "%d,%d,%.6f,%.6f,%.6g,%.2f,%.6f\n", r.epoch,
+                          r.steps, r.train_rms_mm, r.validation_error_mm,
+                          r.learning_rate, r.seconds, r.validation_own_mm);
   return csv;
 }
 
@@ -222,7 +227,10 @@ absl::StatusOr<std::vector<EpochRecord>> ParseHistory(const std::string& csv) {
     }
     std::vector<std::string> f = absl::StrSplit(line, ',');
     EpochRecord r;
-    if (f.size() != 6 || !absl::SimpleAtoi(f[0], &r.epoch) ||
+    // Checkpoints written before validation_own_mm have 6 fields.
+    if ((f.size() != 6 && f.size() != 7) ||
+        (f.size() == 7 && !absl::SimpleAtod(f[6], &r.validation_own_mm)) ||
+        !absl::SimpleAtoi(f[0], &r.epoch) ||
         !absl::SimpleAtoi(f[1], &r.steps) ||
         !absl::SimpleAtod(f[2], &r.train_rms_mm) ||
         !absl::SimpleAtod(f[3], &r.validation_error_mm) ||
@@ -242,11 +250,14 @@ absl::Status WriteLogAndPlot(const TrainerOptions& o,
   const std::string png =
       o.plot_png_path.empty() ? o.output_path + ".png" : o.plot_png_path;
   NFDT_RETURN_IF_ERROR(WriteFileAtomically(csv, HistoryCsv(history)));
-  Curve train, validation;
+  Curve train, validation, own;
   train.color = {40, 90, 200};
   train.label = "train rms";
   validation.color = {210, 50, 40};
-  validation.label = "validation mean";
+  validation.label =
+      o.consensus_fraction > 0 ? "validation (consensus)" : "validation mean";
+  own.color = {40, 150, 60};
+  own.label = "validation (own T*)";
   for (const EpochRecord& r : history) {
     if (r.epoch > 0) {
       train.x.push_back(r.epoch);
@@ -254,8 +265,14 @@ absl::Status WriteLogAndPlot(const TrainerOptions& o,
     }
     validation.x.push_back(r.epoch);
     validation.y.push_back(r.validation_error_mm);
+    if (r.validation_own_mm >= 0) {
+      own.x.push_back(r.epoch);
+      own.y.push_back(r.validation_own_mm);
+    }
   }
-  return WritePng(png, PlotCurves({train, validation}, {"epoch", "mm"}));
+  std::vector<Curve> curves = {train, validation};
+  if (!own.x.empty()) curves.push_back(own);
+  return WritePng(png, PlotCurves(curves, {"epoch", "mm"}));
 }
 
 }  // namespace
@@ -355,9 +372,10 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
   }
 
   // Validation set: fixed held-out samples and vertex subsets for every epoch.
-  // With consensus training their template side is the consensus too: the
-  // held-out people doing what the template does, as at inference.
-  std::vector<nn::Batch> validation;
+  // With consensus training their template side is the consensus too (the
+  // held-out people doing what the template does, as at inference), and
+  // `validation_own` holds the same samples with their own T*.
+  std::vector<nn::Batch> validation, validation_own;
   {
     std::mt19937_64 rng(o.seed * 7919 + 17);
     std::vector<int> pick = heldout;
@@ -368,22 +386,30 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
     std::sort(pick.begin(), pick.end());
     for (size_t i = 0; i < pick.size(); ++i) {
       if (i % o.batch_size == 0) validation.emplace_back();
-      AddToBatch(o.model, t0, samples, pick[i],
-                 VertexSubset(nv, o.validation_vertices, rng),
-                 &validation.back(), o.consensus_fraction > 0);
+      const std::vector<int> vertices =
+          VertexSubset(nv, o.validation_vertices, rng);
+      AddToBatch(o.model, t0, samples, pick[i], vertices, &validation.back(),
+                 o.consensus_fraction > 0);
+      if (o.consensus_fraction > 0) {
+        if (i % o.batch_size == 0) validation_own.emplace_back();
+        AddToBatch(o.model, t0, samples, pick[i], vertices,
+                   &validation_own.back());
+      }
     }
   }
-  auto validate = [&]() -> absl::StatusOr<double> {
-    if (validation.empty()) return -1.0;
+  auto mean_error =
+      [&](const std::vector<nn::Batch>& batches) -> absl::StatusOr<double> {
+    if (batches.empty()) return -1.0;
     double sum = 0;
     int count = 0;
-    for (const nn::Batch& b : validation) {
+    for (const nn::Batch& b : batches) {
       NFDT_ASSIGN_OR_RETURN(double e, learner->MeanErrorMm(b));
       sum += e * b.samples;
       count += b.samples;
     }
     return sum / count;
   };
+  auto validate = [&]() { return mean_error(validation); };
 
   const int per_epoch = o.samples_per_epoch > 0
                             ? std::min<int>(o.samples_per_epoch, train.size())
@@ -396,6 +422,7 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
   if (history.empty()) {
     EpochRecord r;
     r.validation_error_mm = summary.initial_validation_error_mm;
+    NFDT_ASSIGN_OR_RETURN(r.validation_own_mm, mean_error(validation_own));
     r.learning_rate = LearningRate(o, 0, total_steps);
     history.push_back(r);
   }
@@ -455,6 +482,7 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
     r.train_rms_mm =
         std::sqrt(3 * loss_sum / loss_count) * o.model.displacement_scale_mm;
     NFDT_ASSIGN_OR_RETURN(r.validation_error_mm, validate());
+    NFDT_ASSIGN_OR_RETURN(r.validation_own_mm, mean_error(validation_own));
     r.learning_rate = lr;
     r.seconds = clock.Make("", 0, 0).elapsed_s;
     history.push_back(r);

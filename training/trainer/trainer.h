@@ -80,8 +80,11 @@ struct EpochRecord {
   long long steps = 0;      // total optimizer steps so far
   double train_rms_mm = 0;  // sqrt of the mean training loss, millimetres
   double validation_error_mm = -1;  // mean per-vertex error on held-out
-  double learning_rate = 0;         // at the epoch's end
-  double seconds = 0;  // wall-clock since the run (or resume) started
+  // With consensus training, the same held-out samples with their own T*
+  // (the paper's pairs protocol); -1 otherwise.
+  double validation_own_mm = -1;
+  double learning_rate = 0;  // at the epoch's end
+  double seconds = 0;        // wall-clock since the run (or resume) started
 };
 
 struct TrainerSummary {
