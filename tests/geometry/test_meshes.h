@@ -10,6 +10,16 @@
 
 namespace nfdt::testing {
 
+// Grid cell a-b-c-d (counter-clockwise) as one quad or two triangles.
+inline void AddCell(int a, int b, int c, int d, bool quads, Mesh* m) {
+  if (quads) {
+    m->faces.Add({a, b, c, d});
+  } else {
+    m->faces.Add({a, b, c});
+    m->faces.Add({a, c, d});
+  }
+}
+
 // A bumpy open grid (n by n vertices, quads) over [0, size]^2 in x, y with a
 // smooth height field in z: face-like enough (curved, open boundary). With
 // lo < hi the same surface is sampled over [lo, hi]^2 instead (a larger or
@@ -32,12 +42,7 @@ inline Mesh BumpyGrid(int n, double size = 100.0, bool quads = true,
   for (int j = 0; j + 1 < n; ++j) {
     for (int i = 0; i + 1 < n; ++i) {
       const int a = j * n + i, b = a + 1, c = a + n + 1, d = a + n;
-      if (quads) {
-        m.faces.Add({a, b, c, d});
-      } else {
-        m.faces.Add({a, b, c});
-        m.faces.Add({a, c, d});
-      }
+      AddCell(a, b, c, d, quads, &m);
     }
   }
   return m;
@@ -86,12 +91,7 @@ inline Mesh SlitGrid(int n, double size, bool quads,
       const int a = j * n + i, b = a + 1;
       const int c = under ? below(i + 1, j + 1) : a + n + 1;
       const int d = under ? below(i, j + 1) : a + n;
-      if (quads) {
-        m.faces.Add({a, b, c, d});
-      } else {
-        m.faces.Add({a, b, c});
-        m.faces.Add({a, c, d});
-      }
+      AddCell(a, b, c, d, quads, &m);
     }
   }
   return m;

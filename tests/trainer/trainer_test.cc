@@ -76,15 +76,21 @@ TrainerOptions Tiny(const std::string& dataset, const std::string& out) {
   return o;
 }
 
-TEST(TrainerTest, FitsWritesModelLogAndPlotAndImprovesHeldOut) {
-  const std::string data = MakeDataset("basic");
-  TrainerOptions o = Tiny(data, "basic.nfdt");
-  o.epochs = 40;
+// Tiny, but wide and fast enough to learn what the datasets here hold.
+TrainerOptions Learning(const std::string& dataset, const std::string& out) {
+  TrainerOptions o = Tiny(dataset, out);
   o.learning_rate = 1e-2;
-  o.batch_size = 3;
   o.vertex_subset = 0;
   o.model.width = 32;
   o.model.heads = 4;
+  return o;
+}
+
+TEST(TrainerTest, FitsWritesModelLogAndPlotAndImprovesHeldOut) {
+  const std::string data = MakeDataset("basic");
+  TrainerOptions o = Learning(data, "basic.nfdt");
+  o.epochs = 40;
+  o.batch_size = 3;
   int progress_calls = 0;
   o.progress = [&](const Progress& p) { ++progress_calls; };
   ASSERT_OK_AND_ASSIGN(TrainerSummary s, Train(o));
@@ -212,13 +218,9 @@ double HeldOutErrorOnConsensus(const std::string& model) {
 
 TEST(TrainerTest, ConsensusTemplateSideTeachesAPersonsOwnGainFromTheNeutral) {
   const std::string data = MakePromptDataset("prompts");
-  TrainerOptions own = Tiny(data, "own.nfdt");
+  TrainerOptions own = Learning(data, "own.nfdt");
   own.epochs = 60;
-  own.learning_rate = 1e-2;
   own.batch_size = 6;
-  own.vertex_subset = 0;
-  own.model.width = 32;
-  own.model.heads = 4;
   TrainerOptions consensus = own;
   consensus.output_path = std::string(::testing::TempDir()) + "/cons.nfdt";
   // All consensus: here own T* equals the person's motion exactly, so mixed
