@@ -12,6 +12,11 @@ build_packages=(
   clang-format
   # libraries (see ../ARCHITECTURE layers)
   libtorch-dev
+  # the system BLAS (libblas.so.3) LibTorch's CPU matrix products run on: with
+  # only the ATLAS that libceres-dev pulls in, 4 blocks of width 256 over 1k
+  # vertices take about 1 s on 2 cores; OpenBLAS (OpenMP build, the same
+  # runtime as LibTorch's threads) about 0.14 s. Its alternative outranks ATLAS.
+  libopenblas0-openmp
   libgrpc++-dev protobuf-compiler-grpc protobuf-compiler libprotobuf-dev
   libeigen3-dev libdraco-dev libceres-dev libopenmesh-dev libabsl-dev
   libgtest-dev libgmock-dev libbenchmark-dev

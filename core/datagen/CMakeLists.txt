@@ -1,7 +1,19 @@
 # nfdt_datagen: training data generation (paper Section 3.1): rigid alignment
 # and delta transfer, the patch blendshape model of the template and its
 # projection solver (Ceres), and the dataset shard writer/reader.
+# BLAS: Debian's Ceres package names the ATLAS libraries of the machine that
+# built it (libf77blas, libatlas) in Ceres::ceres, and its FindSuiteSparse asks
+# FindBLAS, which prefers ATLAS when it is installed. Linked into an
+# executable, ATLAS's single-threaded sgemm_ comes first in the symbol search
+# and LibTorch's matrix products run on it instead of the system BLAS
+# (libblas.so.3, OpenBLAS after deploy/install-deps.sh; 86 against about 10
+# GFLOP/s here). So: the generic libblas/liblapack, which Ceres is content with.
+set(BLA_VENDOR Generic)
 find_package(Ceres REQUIRED)
+get_target_property(nfdt_ceres_links Ceres::ceres INTERFACE_LINK_LIBRARIES)
+list(FILTER nfdt_ceres_links EXCLUDE REGEX "/lib(f77blas|atlas)\\.so$")
+set_target_properties(Ceres::ceres PROPERTIES
+  INTERFACE_LINK_LIBRARIES "${nfdt_ceres_links}")
 find_package(nlohmann_json 3 REQUIRED)
 
 set(NFDT_DATAGEN_SOURCES

@@ -338,6 +338,12 @@ absl::StatusOr<ProjectionResult> PatchProjector::ProjectEstimate(
   so.gradient_tolerance = options_.gradient_tolerance;
   so.parameter_tolerance = options_.parameter_tolerance;
   so.num_threads = 1;  // samples run in parallel; one thread each
+  // Eigen's sparse Cholesky, not SuiteSparse's: CHOLMOD calls the system BLAS
+  // for its small supernodes, and a multi-threaded BLAS (OpenBLAS) called
+  // from several sample threads at once spends its time spawning and locking
+  // (a 4-subject datagen: 23 s against 7 s here, the same T* to the bit).
+  if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::EIGEN_SPARSE))
+    so.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
   so.logging_type = ceres::SILENT;
   so.minimizer_progress_to_stdout = false;
 
