@@ -37,6 +37,7 @@ absl::Status ModelConfig::Validate() const {
     return bad("position_bands", "must be in [0, 12]");
   if (correction_gate_mm > 0 && !delta_skip)
     return bad("correction_gate_mm", "needs delta_skip");
+  if (linear_map && !delta_skip) return bad("linear_map", "needs delta_skip");
   return absl::OkStatus();
 }
 
@@ -51,11 +52,11 @@ std::string ModelConfig::Serialize() const {
       "inducing=%d\nquery_chunk=%d\ndelta_skip=%d\n"
       "displacement_scale_mm=%.17g\nposition_scale_mm=%.17g\n"
       "center_mm=%.17g,%.17g,%.17g\ncorrection_gate_mm=%.17g\n"
-      "position_bands=%d\n",
+      "position_bands=%d\nlinear_map=%d\nidentity_code=%d\n",
       width, blocks, heads, mlp_ratio, attention, inducing, query_chunk,
       delta_skip ? 1 : 0, displacement_scale_mm, position_scale_mm,
       center_mm[0], center_mm[1], center_mm[2], correction_gate_mm,
-      position_bands);
+      position_bands, linear_map ? 1 : 0, identity_code ? 1 : 0);
 }
 
 absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
@@ -106,7 +107,15 @@ absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
       s = to_double(value, &c.correction_gate_mm);
     else if (key == "position_bands")  // absent in older files: 0
       s = to_int(&c.position_bands);
-    else if (key == "center_mm") {
+    else if (key == "linear_map") {  // absent in older files: false
+      int v = 0;
+      s = to_int(&v);
+      c.linear_map = v != 0;
+    } else if (key == "identity_code") {  // absent in older files: false
+      int v = 0;
+      s = to_int(&v);
+      c.identity_code = v != 0;
+    } else if (key == "center_mm") {
       std::vector<std::string> xyz = absl::StrSplit(value, ',');
       if (xyz.size() != 3)
         return absl::InvalidArgumentError(

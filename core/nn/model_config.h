@@ -39,6 +39,24 @@ struct ModelConfig {
   // gate a trained network adds a little noise on every still vertex).
   // 0 = no gate.
   double correction_gate_mm = 0.0;
+  // With delta_skip: the output MLP also gives a 3 by 3 matrix M per vertex
+  // and the prediction is d + M d + (gated) correction, d = T* - T0. A
+  // person's motion is mostly a per-vertex linear map of the template's (a
+  // longer lever arm to the jaw hinge, a turned smile: measured on the
+  // synthetic world, one fixed map per vertex fitted on one performance
+  // reproduces another at 0.2-0.7 of delta transfer's error), and a product
+  // of two inputs is what a plain MLP learns slowly. M starts at zero, so an
+  // untrained model is still delta transfer. false in older files.
+  bool linear_map = false;
+  // A global identity code: the mean over the target's vertices of its
+  // neutral offset (S0 - T0) times [1, position, position bands], an MLP of it
+  // scaling and shifting every target token (FiLM). How a person moves at one
+  // vertex depends on the whole face (where the jaw hinge sits, how wide the
+  // face is); on the synthetic world a ridge regression of the per-vertex map
+  // on this code alone predicts held-out people's sequences at 0.54 of delta
+  // transfer's error. Starts as the identity (no effect). false in older
+  // files.
+  bool identity_code = false;
   // Positions enter the encoders with sin/cos(2^k pi p) for k < bands of the
   // normalised position p (a Fourier encoding: an MLP over raw coordinates
   // only draws smooth fields; the corrections are local, a few mm wide).

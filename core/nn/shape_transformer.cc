@@ -35,6 +35,15 @@ torch::Tensor WithPositionBands(const torch::Tensor& features, int bands) {
   return torch::cat(parts, 2);
 }
 
+// Output MLP channels: the displacement (or correction), plus the 3 by 3
+// map M ahead of it with linear_map.
+int64_t OutputChannels(const ModelConfig& c) { return c.linear_map ? 12 : 3; }
+
+// Identity code size: 3 offset channels times [1, position, bands].
+int64_t IdentityCodeSize(const ModelConfig& c) {
+  return 3 * (EncoderInputs(c) - 2);
+}
+
 torch::nn::Sequential TokenMlp(int64_t inputs, int64_t width) {
   return torch::nn::Sequential(torch::nn::Linear(inputs, width),
                                torch::nn::GELU(),
@@ -117,6 +126,17 @@ ShapeTransformerImpl::ShapeTransformerImpl(const ModelConfig& c) : config(c) {
   const int64_t d = c.width;
   template_mlp = register_module("template_mlp", TokenMlp(EncoderInputs(c), d));
   target_mlp = register_module("target_mlp", TokenMlp(EncoderInputs(c), d));
+  if (c.identity_code) {
+    identity_mlp = register_module(
+        "identity_mlp",
+        torch::nn::Sequential(torch::nn::Linear(IdentityCodeSize(c), d),
+                              torch::nn::GELU(), torch::nn::Linear(d, 2 * d)));
+    // Start with no effect: scale 1, shift 0.
+    torch::NoGradGuard no_grad;
+    auto last = identity_mlp[2]->as<torch::nn::Linear>();
+    last->weight.zero_();
+    last->bias.zero_();
+  }
   blocks = register_module("blocks", torch::nn::ModuleList());
   for (int i = 0; i < c.blocks; ++i) {
     BlockOptions bo(d, c.heads);
@@ -131,7 +151,7 @@ ShapeTransformerImpl::ShapeTransformerImpl(const ModelConfig& c) : config(c) {
   output_mlp = register_module(
       "output_mlp",
       torch::nn::Sequential(torch::nn::Linear(d, d), torch::nn::GELU(),
-                            torch::nn::Linear(d, 3)));
+                            torch::nn::Linear(d, OutputChannels(c))));
   if (c.delta_skip) {
     // Start at delta transfer: the correction is zero until trained.
     torch::NoGradGuard no_grad;
@@ -143,8 +163,21 @@ ShapeTransformerImpl::ShapeTransformerImpl(const ModelConfig& c) : config(c) {
 
 torch::Tensor ShapeTransformerImpl::EncodeTarget(
     const torch::Tensor& target_features) {
-  return target_mlp->forward(
-      WithPositionBands(target_features, config.position_bands));
+  torch::Tensor f = WithPositionBands(target_features, config.position_bands);
+  torch::Tensor code = target_mlp->forward(f);
+  if (!config.identity_code) return code;
+  // [B, N, 3] offsets, [B, N, 1 + 3 + 6 bands] basis: the mean of their
+  // outer product over the vertices, [B, 3 * basis].
+  torch::Tensor offset = f.narrow(2, 0, 3);
+  torch::Tensor basis = torch::cat(
+      {torch::ones_like(offset.narrow(2, 0, 1)), f.narrow(2, 3, f.size(2) - 3)},
+      2);
+  torch::Tensor pooled =
+      torch::matmul(basis.transpose(1, 2), offset) / f.size(1);
+  torch::Tensor film = identity_mlp->forward(pooled.flatten(1));  // [B, 2D]
+  const int64_t d = config.width;
+  return code * (1 + film.narrow(1, 0, d).unsqueeze(1)) +
+         film.narrow(1, d, d).unsqueeze(1);
 }
 
 torch::Tensor ShapeTransformerImpl::Decode(
@@ -153,17 +186,25 @@ torch::Tensor ShapeTransformerImpl::Decode(
                         template_features, config.position_bands)) +
                     target_code;
   for (const auto& block : *blocks) x = block->as<Block>()->forward(x);
-  torch::Tensor displacement = output_mlp->forward(out_norm(x));
-  if (config.delta_skip) {
-    torch::Tensor delta = template_features.narrow(2, 0, 3);
-    const double gate_mm = config.correction_gate_mm;
-    if (gate_mm > 0) {
-      // |T* - T0| in mm from the normalised feature.
-      torch::Tensor moved =
-          delta.norm(2, -1, /*keepdim=*/true) * config.displacement_scale_mm;
-      displacement = displacement * (1 - torch::exp(-moved / gate_mm));
-    }
-    displacement = displacement + delta;
+  torch::Tensor out = output_mlp->forward(out_norm(x));
+  if (!config.delta_skip) return out;
+  torch::Tensor delta = template_features.narrow(2, 0, 3);  // [B, N, 3]
+  torch::Tensor correction = config.linear_map ? out.narrow(2, 9, 3) : out;
+  const double gate_mm = config.correction_gate_mm;
+  if (gate_mm > 0) {
+    // |T* - T0| in mm from the normalised feature.
+    torch::Tensor moved =
+        delta.norm(2, -1, /*keepdim=*/true) * config.displacement_scale_mm;
+    correction = correction * (1 - torch::exp(-moved / gate_mm));
+  }
+  torch::Tensor displacement = delta + correction;
+  if (config.linear_map) {
+    // M d per vertex: [B, N, 3, 3] x [B, N, 3, 1]. Zero where d is, so the
+    // gate is not needed on it.
+    torch::Tensor m =
+        out.narrow(2, 0, 9).reshape({out.size(0), out.size(1), 3, 3});
+    displacement =
+        displacement + torch::matmul(m, delta.unsqueeze(-1)).squeeze(-1);
   }
   return displacement;
 }
@@ -181,8 +222,14 @@ double ForwardFlops(const ModelConfig& c, int64_t n) {
   } else {
     per_block += 2 * 2 * nn * nn * d;
   }
-  const double output = 2 * nn * (d * d + 3 * d);
-  return nn * encoders + c.blocks * per_block + output;
+  const double output =
+      2 * nn * (d * d + OutputChannels(c) * d + (c.linear_map ? 9 : 0));
+  const double identity = c.identity_code
+                              ? 2 * nn * IdentityCodeSize(c) +
+                                    2 * (IdentityCodeSize(c) * d + 2 * d * d) +
+                                    2 * nn * 2 * d
+                              : 0;
+  return nn * encoders + c.blocks * per_block + output + identity;
 }
 
 double MeasureMatmulGflops(int n, int repeats) {

@@ -83,6 +83,7 @@ class ShapeTransformerImpl : public torch::nn::Module {
 
   ModelConfig config;
   torch::nn::Sequential template_mlp{nullptr}, target_mlp{nullptr};
+  torch::nn::Sequential identity_mlp{nullptr};  // identity_code only
   torch::nn::ModuleList blocks{nullptr};
   torch::nn::LayerNorm out_norm{nullptr};
   torch::nn::Sequential output_mlp{nullptr};

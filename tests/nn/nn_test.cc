@@ -1,5 +1,6 @@
 // Tests of core/nn through its LibTorch-free interfaces: model config and
 // file, learner (training step), engine (registration, transfer, errors).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -130,6 +131,16 @@ TEST(ModelConfigTest, SerializeParseRoundTripAndValidation) {
                        ModelConfig::Parse("width=16\nheads=2\n"));
   EXPECT_EQ(old.correction_gate_mm, 0);
   EXPECT_EQ(old.position_bands, 0);
+  EXPECT_FALSE(old.linear_map);
+  EXPECT_FALSE(old.identity_code);
+  c.identity_code = true;
+  c.linear_map = true;
+  ASSERT_OK_AND_ASSIGN(ModelConfig mapped, ModelConfig::Parse(c.Serialize()));
+  EXPECT_TRUE(mapped.linear_map);
+  EXPECT_TRUE(mapped.identity_code);
+  EXPECT_THAT(ModelConfig::Parse("width=16\nheads=2\nlinear_map=1\n"),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("linear_map needs delta_skip")));
   EXPECT_THAT(ModelConfig::Parse("width=16\nheads=2\nposition_bands=13\n"),
               StatusIs(absl::StatusCode::kInvalidArgument,
                        HasSubstr("position_bands")));
@@ -329,6 +340,62 @@ TEST(LearnerTest, CorrectionGateKeepsStillVerticesStill) {
                                        HasSubstr("correction_gate_mm")));
 }
 
+// The linear-map head: prediction = d + M d + gated correction, with M and
+// the correction the output layer's 12 channels. Set by hand through the
+// output layer's bias (its weights are zero in an untrained delta-skip model),
+// the prediction must be exactly (1 + s) d + c.
+TEST(LearnerTest, LinearMapHeadAppliesItsMatrixToTheTemplateDisplacement) {
+  const Mesh tmpl = GridPatch(6);
+  LearnerOptions lo;
+  lo.config = TinyConfig("induced");
+  lo.config.delta_skip = true;
+  lo.config.linear_map = true;
+  lo.threads = 1;
+  ASSERT_OK_AND_ASSIGN(auto learner, Learner::Create(lo));
+  const Positions d = Expression(tmpl.positions, 4);  // mm
+  const Positions s0 = GridPatch(6, 14).positions;
+  const Positions moved = tmpl.positions + d;
+  const FeaturesF tf = TemplateFeatures(lo.config, tmpl.positions, moved);
+  const FeaturesF gf = TargetFeatures(lo.config, s0, tmpl.positions);
+  auto batch_for = [&](double scale, const Eigen::Vector3d& offset_mm) {
+    Batch b;
+    b.samples = 1;
+    b.vertices = tmpl.num_vertices();
+    b.template_features.assign(tf.data(), tf.data() + tf.size());
+    b.target_features.assign(gf.data(), gf.data() + gf.size());
+    for (int i = 0; i < b.vertices; ++i)
+      for (int k = 0; k < 3; ++k)
+        b.target_displacement.push_back(
+            static_cast<float>((scale * d(i, k) + offset_mm(k)) /
+                               lo.config.displacement_scale_mm));
+    return b;
+  };
+  const Eigen::Vector3d none = Eigen::Vector3d::Zero();
+  // Untrained: delta transfer.
+  ASSERT_OK_AND_ASSIGN(double untrained,
+                       learner->MeanErrorMm(batch_for(1, none)));
+  EXPECT_LT(untrained, 1e-5);
+  std::vector<WeightTensor> w = learner->Weights();
+  auto bias = std::find_if(w.begin(), w.end(), [](const WeightTensor& t) {
+    return t.name == "output_mlp.2.bias";
+  });
+  ASSERT_NE(bias, w.end());
+  ASSERT_EQ(bias->values.size(), 12u);
+  const float s = 0.5f, c_mm = 2.0f;
+  bias->values[0] = bias->values[4] = bias->values[8] = s;  // M = s I
+  bias->values[11] = c_mm / static_cast<float>(lo.config.displacement_scale_mm);
+  ASSERT_OK(learner->SetWeights(w));
+  ASSERT_OK_AND_ASSIGN(double mapped, learner->MeanErrorMm(batch_for(
+                                          1 + s, Eigen::Vector3d(0, 0, c_mm))));
+  ASSERT_OK_AND_ASSIGN(double as_delta,
+                       learner->MeanErrorMm(batch_for(1, none)));
+  std::printf("linear map (1.5 d + 2 mm z): %.2g mm off; %.3f mm from delta\n",
+              mapped, as_delta);
+  // (TinyConfig has no correction gate, so the correction channel is c.)
+  EXPECT_LT(mapped, 1e-4);
+  EXPECT_GT(as_delta, 1.0);
+}
+
 TEST(LearnerTest, OptimizerStateRoundTrip) {
   LearnerOptions lo;
   lo.config = TinyConfig();
@@ -412,6 +479,55 @@ TEST_F(EngineTest, BatchingDoesNotChangeResults) {
   for (int f = 0; f < 5; ++f)
     EXPECT_LT((a[f] - b[f]).cwiseAbs().maxCoeff(), 1e-4);
   EXPECT_GT((a[0] - a[4]).cwiseAbs().maxCoeff(), 1e-6);  // frames matter
+}
+
+// With no blocks the network is pointwise: a vertex's output sees only its own
+// inputs, unless the identity code carries the whole target neutral to it.
+// Untrained, the code has no effect (its last layer starts at zero).
+TEST_F(EngineTest, IdentityCodeLetsTheWholeTargetShapeEveryVertex) {
+  auto vertex0_change = [&](bool identity_code, bool perturb_code) {
+    ModelConfig c = TinyConfig();
+    c.blocks = 0;
+    c.position_bands = 2;
+    c.identity_code = identity_code;
+    LearnerOptions lo;
+    lo.config = c;
+    lo.threads = 1;
+    auto learner = Learner::Create(lo);
+    EXPECT_TRUE(learner.ok()) << learner.status();
+    ModelFile m;
+    m.config = c;
+    m.template_rig = rig_;
+    m.template_topology =
+        TopologyHash(rig_.neutral.num_vertices(), rig_.neutral.faces);
+    m.provenance.build = "test";
+    m.weights = (*learner)->Weights();
+    for (WeightTensor& w : m.weights)
+      if (perturb_code && w.name == "identity_mlp.2.weight")
+        for (size_t i = 0; i < w.values.size(); ++i)
+          w.values[i] = 0.5f * static_cast<float>(std::sin(1.0 + i));
+    const std::string path = TempPath("engine_identity.nfdt");
+    EXPECT_TRUE(WriteModelFile(path, m).ok());
+    auto engine = Engine::Load(path, EngineOptions{});
+    EXPECT_TRUE(engine.ok()) << engine.status();
+    Mesh near = GridPatch(8, 14), far = near;
+    far.positions.row(63) += Eigen::RowVector3d(0, 0, 6);  // opposite corner
+    const std::vector<Positions> frame{rig_.shapes[0].positions};
+    auto a = (*engine)->Transfer(*(*engine)->RegisterTarget(near), frame);
+    auto b = (*engine)->Transfer(*(*engine)->RegisterTarget(far), frame);
+    EXPECT_TRUE(a.ok() && b.ok());
+    return ((*a)[0].row(0) - (*b)[0].row(0)).norm();
+  };
+  const double pointwise = vertex0_change(false, false);
+  const double untrained_code = vertex0_change(true, false);
+  const double trained_code = vertex0_change(true, true);
+  std::printf(
+      "vertex 0 moves %.2g / %.2g / %.3g mm when the far corner of "
+      "the target changes (no code / untrained code / code)\n",
+      pointwise, untrained_code, trained_code);
+  EXPECT_LT(pointwise, 1e-6);
+  EXPECT_LT(untrained_code, 1e-6);
+  EXPECT_GT(trained_code, 1e-3);
 }
 
 TEST_F(EngineTest, BadFramesAreClearErrors) {

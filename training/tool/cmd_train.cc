@@ -65,6 +65,12 @@ int RunTrain(const std::vector<std::string>& args) {
   flags.Double("correction-gate", &o.model.correction_gate_mm,
                "with --delta-skip: scale the correction by 1 - exp(-|T*-T0| / "
                "this), mm (0: no gate)");
+  flags.Bool("linear-map", &o.model.linear_map,
+             "with --delta-skip: also predict a 3x3 map M per vertex, "
+             "prediction = d + M d + correction (d = T* - T0)");
+  flags.Bool("identity-code", &o.model.identity_code,
+             "give every target token a global code of the whole target "
+             "neutral (FiLM)");
   flags.Double("displacement-scale", &o.model.displacement_scale_mm,
                "input/output displacement unit, mm");
   flags.Double("position-scale", &o.model.position_scale_mm,
