@@ -28,9 +28,10 @@ mkdir -p "$WORK" "$ROOT/models"
 # attention serves 3.7x fewer frames per second at 1k vertices on CPU),
 # random subsets of 384 vertices per sample, delta-skip output with its
 # correction gated to where the template moves (0.3 mm), 6 Fourier position
-# bands, 60 epochs of 1024 samples (61k samples at 38 samples/s measured:
-# 27 min on 2 cores). Half the samples take their prompt's consensus (the mean
-# T* over the training people) as the template side, so the network learns a
+# bands, 120 epochs of 1024 samples on one thread (123k samples at 87
+# samples/s measured: 24 min; one thread beats two at this size). Half the
+# samples take their prompt's consensus (the mean T* over the training
+# people) as the template side, so the network learns a
 # person's own way of moving from their neutral instead of reading it from T*
 # (a 15-epoch probe on 200 people: 0.95x / 0.90x delta on the eval set's
 # static / sequence rows, against 1.03x / 1.01x without).
@@ -38,8 +39,8 @@ mkdir -p "$WORK" "$ROOT/models"
   --out "$ROOT/models/default.nfdt" --checkpoint "$WORK/default.ckpt" --resume \
   --log "$ROOT/models/default.csv" --plot "$ROOT/models/default.png" \
   --width 64 --blocks 3 --heads 4 --mlp-ratio 2 --attention induced --inducing 64 --delta-skip --correction-gate 0.3 --position-bands 6 \
-  --vertex-subset 384 --batch 8 --epochs 60 --samples-per-epoch 1024 \
+  --vertex-subset 384 --batch 8 --epochs 120 --samples-per-epoch 1024 \
   --consensus-fraction 0.5 \
   --lr 1e-3 --final-lr 0.05 --warmup 100 --validation-samples 48 \
-  --seed 1 --threads 2 --device cpu \
+  --seed 1 --threads 1 --device cpu \
   --notes "recipes/default_model.sh"

@@ -19,10 +19,10 @@ namespace nfdt {
 namespace {
 
 // A regression guard for the shipped artefact, not the quality target. The
-// model recipes/default_model.sh trains measures 1.008 (static) and 1.017
+// model recipes/default_model.sh trains measures 0.989 (static) and 0.994
 // (sequences) times delta transfer's mean error on this held-out subject;
-// pooled over all 20 held-out subjects it is 0.94x and 0.89x, but the ratio
-// ranges 0.47x-2.07x per subject (it gains most on people far from the
+// pooled over all 20 held-out subjects it is 0.92x and 0.86x, but the ratio
+// varies widely per subject (it gains most on people far from the
 // template; models/README.md), and one subject keeps the test fast. A broken
 // or mismatched model file, or one without its correction gate, lands above
 // this bound.
@@ -96,11 +96,11 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
 // The paper's protocol (`nfdt eval --dataset`): held-out subjects' database
 // expressions through datagen's projection give the template frames T*; the
 // truth is the captured expression. On all 20 held-out subjects the model
-// measures 0.89x (static) and 0.87x (sequences) delta transfer's mean error
+// measures 0.85x (static) and 0.86x (sequences) delta transfer's mean error
 // there (models/README.md: trained with prompt consensus, it no longer passes
-// a person's own T* through); this pools the first 6 (measured 0.974). A
+// a person's own T* through); this pools the first 6 (measured 0.837). A
 // model whose correction does nothing gives delta transfer exactly (1.0).
-constexpr double kMaxPairsRatioToDelta = 1.0;
+constexpr double kMaxPairsRatioToDelta = 0.95;
 constexpr int kPairsSubjects = 6;
 
 TEST(DefaultModelTest, BeatsDeltaTransferOnHeldOutDatagenPairs) {
