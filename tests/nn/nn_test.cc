@@ -59,10 +59,9 @@ ModelConfig TinyConfig(const std::string& attention = "full") {
   return c;
 }
 
-absl::StatusOr<std::string> WriteUntrainedModel(const std::string& path,
-                                                const ModelConfig& config,
-                                                const Rig& rig,
-                                                uint64_t seed = 3) {
+// A freshly initialised network (deterministic for the seed) as a model file.
+absl::StatusOr<ModelFile> UntrainedModel(const ModelConfig& config,
+                                         const Rig& rig, uint64_t seed = 3) {
   LearnerOptions lo;
   lo.config = config;
   lo.seed = seed;
@@ -76,7 +75,16 @@ absl::StatusOr<std::string> WriteUntrainedModel(const std::string& path,
       TopologyHash(rig.neutral.num_vertices(), rig.neutral.faces);
   m.provenance.build = "test";
   m.weights = (*learner)->Weights();
-  absl::Status s = WriteModelFile(path, m);
+  return m;
+}
+
+absl::StatusOr<std::string> WriteUntrainedModel(const std::string& path,
+                                                const ModelConfig& config,
+                                                const Rig& rig,
+                                                uint64_t seed = 3) {
+  auto m = UntrainedModel(config, rig, seed);
+  if (!m.ok()) return m.status();
+  absl::Status s = WriteModelFile(path, *m);
   if (!s.ok()) return s;
   return path;
 }
@@ -490,24 +498,14 @@ TEST_F(EngineTest, IdentityCodeLetsTheWholeTargetShapeEveryVertex) {
     c.blocks = 0;
     c.position_bands = 2;
     c.identity_code = identity_code;
-    LearnerOptions lo;
-    lo.config = c;
-    lo.threads = 1;
-    auto learner = Learner::Create(lo);
-    EXPECT_TRUE(learner.ok()) << learner.status();
-    ModelFile m;
-    m.config = c;
-    m.template_rig = rig_;
-    m.template_topology =
-        TopologyHash(rig_.neutral.num_vertices(), rig_.neutral.faces);
-    m.provenance.build = "test";
-    m.weights = (*learner)->Weights();
-    for (WeightTensor& w : m.weights)
+    auto m = UntrainedModel(c, rig_);
+    EXPECT_TRUE(m.ok()) << m.status();
+    for (WeightTensor& w : m->weights)
       if (perturb_code && w.name == "identity_mlp.2.weight")
         for (size_t i = 0; i < w.values.size(); ++i)
           w.values[i] = 0.5f * static_cast<float>(std::sin(1.0 + i));
     const std::string path = TempPath("engine_identity.nfdt");
-    EXPECT_TRUE(WriteModelFile(path, m).ok());
+    EXPECT_TRUE(WriteModelFile(path, *m).ok());
     auto engine = Engine::Load(path, EngineOptions{});
     EXPECT_TRUE(engine.ok()) << engine.status();
     Mesh near = GridPatch(8, 14), far = near;
