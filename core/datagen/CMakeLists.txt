@@ -6,8 +6,9 @@
 # FindBLAS, which prefers ATLAS when it is installed. Linked into an
 # executable, ATLAS's single-threaded sgemm_ comes first in the symbol search
 # and LibTorch's matrix products run on it instead of the system BLAS
-# (libblas.so.3, OpenBLAS after deploy/install-deps.sh; 86 against about 10
-# GFLOP/s here). So: the generic libblas/liblapack, which Ceres is content with.
+# (libblas.so.3, OpenBLAS after deploy/install-deps.sh: the paper-size network
+# 2.6-2.9x faster on one thread, core/nn/README.md). So: the generic
+# libblas/liblapack, which Ceres is content with.
 set(BLA_VENDOR Generic)
 find_package(Ceres REQUIRED)
 get_target_property(nfdt_ceres_links Ceres::ceres INTERFACE_LINK_LIBRARIES)

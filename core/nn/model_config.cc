@@ -52,11 +52,15 @@ std::string ModelConfig::Serialize() const {
       "inducing=%d\nquery_chunk=%d\ndelta_skip=%d\n"
       "displacement_scale_mm=%.17g\nposition_scale_mm=%.17g\n"
       "center_mm=%.17g,%.17g,%.17g\ncorrection_gate_mm=%.17g\n"
-      "position_bands=%d\nlinear_map=%d\nidentity_code=%d\n",
+      "position_bands=%d\n%s%s",
       width, blocks, heads, mlp_ratio, attention, inducing, query_chunk,
       delta_skip ? 1 : 0, displacement_scale_mm, position_scale_mm,
       center_mm[0], center_mm[1], center_mm[2], correction_gate_mm,
-      position_bands, linear_map ? 1 : 0, identity_code ? 1 : 0);
+      position_bands,
+      // Written only when on, so a model without them stays readable by
+      // builds that predate the keys (a fleet upgrading servers gradually).
+      linear_map ? "linear_map=1\n" : "",
+      identity_code ? "identity_code=1\n" : "");
 }
 
 absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {

@@ -72,8 +72,9 @@ struct ModelConfig {
   // "full" or "induced(64)".
   std::string AttentionLabel() const;
 
-  // One "key=value" line per field; Parse accepts exactly that text (unknown
-  // keys are an error naming the key).
+  // One "key=value" line per field (linear_map and identity_code only when
+  // on); Parse accepts exactly that text (unknown keys are an error naming
+  // the key).
   std::string Serialize() const;
   static absl::StatusOr<ModelConfig> Parse(const std::string& text);
 };

@@ -27,6 +27,7 @@ using ::nfdt::testing::RotationXYZ;
 using ::nfdt::testing::Sphere;
 using ::nfdt::testing::StatusIs;
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 // A smooth expression field (mm) evaluated at positions.
 Positions Expression(const Positions& p, double amount) {
@@ -141,6 +142,9 @@ TEST(ModelConfigTest, SerializeParseRoundTripAndValidation) {
   EXPECT_EQ(old.position_bands, 0);
   EXPECT_FALSE(old.linear_map);
   EXPECT_FALSE(old.identity_code);
+  // Off, they are not written, so builds without the keys read the file.
+  EXPECT_THAT(c.Serialize(), Not(HasSubstr("linear_map")));
+  EXPECT_THAT(c.Serialize(), Not(HasSubstr("identity_code")));
   c.identity_code = true;
   c.linear_map = true;
   ASSERT_OK_AND_ASSIGN(ModelConfig mapped, ModelConfig::Parse(c.Serialize()));
