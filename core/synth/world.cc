@@ -148,7 +148,7 @@ World::World(const WorldOptions& options) : options_(options) {
   // of its own: the subjects' draws below are the same with or without it.
   std::vector<Activations> prompts;
   Rng prompt_rng = Rng::Stream(seed, 102);
-  for (int e = 0; e < options.expressions; ++e) {
+  for (int e = 0; options.shared_prompts && e < options.expressions; ++e) {
     prompts.push_back(RandomCombination(prompt_rng.Next()));
   }
   // Training and held-out subjects draw from separate streams, so a world

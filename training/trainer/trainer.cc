@@ -409,7 +409,6 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
     }
     return sum / count;
   };
-  auto validate = [&]() { return mean_error(validation); };
 
   const int per_epoch = o.samples_per_epoch > 0
                             ? std::min<int>(o.samples_per_epoch, train.size())
@@ -418,7 +417,8 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
       (per_epoch + o.batch_size - 1) / o.batch_size;
   const long long total_steps = steps_per_epoch * std::max(1, o.epochs);
   ProgressClock clock;
-  NFDT_ASSIGN_OR_RETURN(summary.initial_validation_error_mm, validate());
+  NFDT_ASSIGN_OR_RETURN(summary.initial_validation_error_mm,
+                        mean_error(validation));
   if (history.empty()) {
     EpochRecord r;
     r.validation_error_mm = summary.initial_validation_error_mm;
@@ -481,7 +481,7 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
     // mse is per coordinate, normalised: rms vertex error = sqrt(3 mse) * ds.
     r.train_rms_mm =
         std::sqrt(3 * loss_sum / loss_count) * o.model.displacement_scale_mm;
-    NFDT_ASSIGN_OR_RETURN(r.validation_error_mm, validate());
+    NFDT_ASSIGN_OR_RETURN(r.validation_error_mm, mean_error(validation));
     NFDT_ASSIGN_OR_RETURN(r.validation_own_mm, mean_error(validation_own));
     r.learning_rate = lr;
     r.seconds = clock.Make("", 0, 0).elapsed_s;
