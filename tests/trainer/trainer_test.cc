@@ -9,6 +9,7 @@
 #include "core/datagen/dataset.h"
 #include "core/nn/engine.h"
 #include "core/nn/model_file.h"
+#include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/testing/status_matchers.h"
 #include "tests/testing/test_meshes.h"
@@ -18,6 +19,8 @@ namespace {
 
 using ::nfdt::testing::GridPatch;
 using ::nfdt::testing::StatusIs;
+using ::testing::HasSubstr;
+using ::testing::Not;
 
 Positions Field(const Positions& p, double a) {
   Positions d(p.rows(), 3);
@@ -141,6 +144,26 @@ TEST(TrainerTest, DeterministicForASeedAndResumeMatchesUninterrupted) {
   ASSERT_OK_AND_ASSIGN(nn::ModelFile mc, nn::ReadModelFile(c.output_path));
   EXPECT_EQ(nn::WeightsId(ma.weights), nn::WeightsId(mb.weights));
   EXPECT_EQ(nn::WeightsId(ma.weights), nn::WeightsId(mc.weights));
+  // Resuming with another schedule would not be the uninterrupted run: the
+  // checkpoint refuses it and names what differs.
+  TrainerOptions e = Tiny(data, "det_e.nfdt");
+  e.stop_after_epochs = 2;
+  ASSERT_OK(Train(e).status());
+  e.stop_after_epochs = 0;
+  e.resume = true;
+  e.learning_rate *= 2;
+  e.epochs += 1;
+  auto changed = Train(e);
+  EXPECT_THAT(changed, StatusIs(absl::StatusCode::kFailedPrecondition));
+  EXPECT_THAT(changed.status().message(), HasSubstr("learning_rate"));
+  EXPECT_THAT(changed.status().message(), HasSubstr("epochs 6 -> 7"));
+  EXPECT_THAT(changed.status().message(), Not(HasSubstr("seed")));
+  e.threads = 1;  // device and threads may change
+  e.learning_rate /= 2;
+  e.epochs -= 1;
+  ASSERT_OK_AND_ASSIGN(TrainerSummary resumed, Train(e));
+  EXPECT_EQ(resumed.epochs_total, 6);
+
   TrainerOptions d = Tiny(data, "det_d.nfdt");
   d.seed = 6;
   ASSERT_OK(Train(d).status());

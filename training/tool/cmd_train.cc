@@ -82,7 +82,8 @@ int RunTrain(const std::vector<std::string>& args) {
   flags.String("checkpoint", &o.checkpoint_path,
                "checkpoint file (default OUT.ckpt)");
   flags.Bool("resume", &o.resume,
-             "continue from the checkpoint when it exists");
+             "continue from the checkpoint when it exists (same dataset, "
+             "model and schedule flags)");
   flags.String("log", &o.log_csv_path, "CSV log (default OUT.csv)");
   flags.String("plot", &o.plot_png_path, "PNG plot (default OUT.png)");
   flags.String("notes", &o.notes, "free text stored in the model's provenance");

@@ -10,6 +10,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "core/base/files.h"
 #include "core/base/hash.h"
@@ -217,6 +218,63 @@ std::string HistoryCsv(const std::vector<EpochRecord>& history) {
   return csv;
 }
 
+// The options that shape a run's trajectory (schedule, sampling, seed), as
+// key=value lines: a checkpoint stores them and --resume must match, so a
+// resumed run is the uninterrupted one. Device and threads may change.
+std::vector<std::pair<std::string, std::string>> ScheduleOptions(
+    const TrainerOptions& o) {
+  return {{"epochs", absl::StrCat(o.epochs)},
+          {"samples_per_epoch", absl::StrCat(o.samples_per_epoch)},
+          {"batch_size", absl::StrCat(o.batch_size)},
+          {"vertex_subset", absl::StrCat(o.vertex_subset)},
+          {"consensus_fraction", absl::StrCat(o.consensus_fraction)},
+          {"consensus_min_subjects", absl::StrCat(o.consensus_min_subjects)},
+          {"learning_rate", absl::StrCat(o.learning_rate)},
+          {"final_learning_rate_fraction",
+           absl::StrCat(o.final_learning_rate_fraction)},
+          {"warmup_steps", absl::StrCat(o.warmup_steps)},
+          {"weight_decay", absl::StrCat(o.weight_decay)},
+          {"seed", absl::StrCat(o.seed)},
+          {"validation_samples", absl::StrCat(o.validation_samples)},
+          {"validation_vertices", absl::StrCat(o.validation_vertices)}};
+}
+
+std::string ScheduleText(const TrainerOptions& o) {
+  std::string text;
+  for (const auto& [key, value] : ScheduleOptions(o))
+    absl::StrAppend(&text, key, "=", value, "\n");
+  return text;
+}
+
+// OK when the checkpoint's stored schedule is `o`'s (or it predates stored
+// schedules); otherwise names every option that differs.
+absl::Status CheckResumeSchedule(const std::string& checkpoint,
+                                 const std::string& stored,
+                                 const TrainerOptions& o) {
+  if (stored.empty()) return absl::OkStatus();
+  std::map<std::string, std::string> then;
+  for (absl::string_view line :
+       absl::StrSplit(stored, '\n', absl::SkipEmpty())) {
+    const size_t eq = line.find('=');
+    if (eq == absl::string_view::npos)
+      return absl::DataLossError(
+          absl::StrCat(checkpoint, ": bad schedule entry '", line, "'"));
+    then[std::string(line.substr(0, eq))] = std::string(line.substr(eq + 1));
+  }
+  std::vector<std::string> differ;
+  for (const auto& [key, value] : ScheduleOptions(o)) {
+    auto it = then.find(key);
+    const std::string was = it == then.end() ? "(unset)" : it->second;
+    if (was != value)
+      differ.push_back(absl::StrCat(key, " ", was, " -> ", value));
+  }
+  if (differ.empty()) return absl::OkStatus();
+  return absl::FailedPreconditionError(absl::StrCat(
+      checkpoint, ": checkpoint was written with other training options (",
+      absl::StrJoin(differ, ", "),
+      "); resume needs the same schedule, or start afresh without --resume"));
+}
+
 absl::StatusOr<std::vector<EpochRecord>> ParseHistory(const std::string& csv) {
   std::vector<EpochRecord> out;
   bool header = true;
@@ -363,6 +421,8 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
       return absl::FailedPreconditionError(absl::StrCat(
           checkpoint, ": checkpoint was trained on dataset ",
           ck.provenance.dataset_hash, ", not ", model.provenance.dataset_hash));
+    NFDT_RETURN_IF_ERROR(
+        CheckResumeSchedule(checkpoint, ck.extra["schedule"], o));
     NFDT_RETURN_IF_ERROR(learner->SetWeights(ck.weights));
     NFDT_RETURN_IF_ERROR(learner->SetOptimizerState(ck.extra["optimizer"]));
     if (!absl::SimpleAtoi(ck.extra["step"], &step))
@@ -495,6 +555,7 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
     NFDT_ASSIGN_OR_RETURN(model.extra["optimizer"], learner->OptimizerState());
     model.extra["step"] = absl::StrCat(step);
     model.extra["history"] = HistoryCsv(history);
+    model.extra["schedule"] = ScheduleText(o);
     NFDT_RETURN_IF_ERROR(nn::WriteModelFile(checkpoint, model));
     NFDT_RETURN_IF_ERROR(WriteLogAndPlot(o, history));
   }

@@ -63,7 +63,8 @@ struct TrainerOptions {
   int validation_vertices = 0;  // vertices per validation sample (0: all)
 
   // Checkpoint after every epoch (default: output_path + ".ckpt"); resume
-  // continues from it (same dataset and config required).
+  // continues from it (same dataset, model config and schedule: epochs,
+  // sampling, learning rate, seed...; device and threads may change).
   std::string checkpoint_path;
   bool resume = false;
   std::string log_csv_path;   // default: output_path + ".csv"
