@@ -289,6 +289,113 @@ TEST(TrainerTest, ConsensusTemplateSideTeachesAPersonsOwnGainFromTheNeutral) {
   EXPECT_THAT(Train(bad), StatusIs(absl::StatusCode::kInvalidArgument));
 }
 
+// A motion of the left half of the grid (x < 0), or with `right` its mirror
+// image, scaled by a person's gain.
+Positions SideField(const Positions& p, int e, bool right) {
+  Positions d(p.rows(), 3);
+  for (int i = 0; i < p.rows(); ++i) {
+    const double x = right ? -p(i, 0) : p(i, 0), y = p(i, 1);
+    const double w = 1 / (1 + std::exp(x / 6)), a = 1 + 0.5 * e;
+    d.row(i) << (right ? -1 : 1) * 0.2 * a * w * y / 10, 0.1 * a * w * x / 10,
+        a * w * std::cos(y / 20);
+  }
+  return d;
+}
+
+TEST(TrainerTest, MirrorAugmentationTeachesTheOtherSide) {
+  // The training people only ever move their left side; the held-out person
+  // (gain 1.25) is asked for the mirrored motions. Trained with mirrored
+  // samples, the model has seen right-side motion at a person's gain; without,
+  // it has not.
+  const std::string folder = std::string(::testing::TempDir()) + "/mirror";
+  const Mesh tmpl = GridPatch(7, 10);
+  {
+    DatasetWriter writer;
+    ASSERT_OK(writer.Open(folder, tmpl));
+    for (int s = 0; s < 6; ++s) {
+      ShardData shard;
+      shard.subject = "subject_" + std::to_string(s);
+      shard.split = s == 3 ? "heldout" : "train";
+      shard.subject_neutral = GridPatch(7, PromptBump(s));
+      for (int e = 0; e < 4; ++e) {
+        ShardSample sample;
+        sample.name = "expressions/e" + std::to_string(e);
+        sample.template_expression =
+            tmpl.positions + SideField(tmpl.positions, e, false);
+        sample.subject_expression =
+            shard.subject_neutral.positions +
+            SideField(shard.subject_neutral.positions, e, false) *
+                PromptGain(s);
+        shard.samples.push_back(sample);
+      }
+      ASSERT_OK(writer.WriteShard(shard));
+    }
+    ASSERT_OK(writer.Finish());
+  }
+  TrainerOptions plain = Learning(folder, "plain_mirror.nfdt");
+  plain.epochs = 60;
+  plain.batch_size = 5;
+  TrainerOptions mirrored = plain;
+  mirrored.output_path = std::string(::testing::TempDir()) + "/mirrored.nfdt";
+  mirrored.mirror_fraction = 0.5;
+  ASSERT_OK(Train(plain).status());
+  ASSERT_OK(Train(mirrored).status());
+  auto right_side_error = [&](const std::string& model) {
+    auto engine = Engine::Load(model, {});
+    EXPECT_OK(engine.status());
+    const Mesh neutral = GridPatch(7, PromptBump(3));
+    auto id = (*engine)->RegisterTarget(neutral);
+    EXPECT_OK(id.status());
+    std::vector<Positions> frames;
+    for (int e = 0; e < 4; ++e)
+      frames.push_back(tmpl.positions + SideField(tmpl.positions, e, true));
+    auto out = (*engine)->Transfer(*id, frames);
+    EXPECT_OK(out.status());
+    double sum = 0;
+    for (int e = 0; e < 4; ++e)
+      sum += ((*out)[e] - SideField(neutral.positions, e, true) * PromptGain(3))
+                 .rowwise()
+                 .norm()
+                 .mean();
+    return sum / 4;
+  };
+  const double e_plain = right_side_error(plain.output_path);
+  const double e_mirrored = right_side_error(mirrored.output_path);
+  std::printf(
+      "held-out error on the right side: plain %.3f mm, mirrored %.3f mm\n",
+      e_plain, e_mirrored);
+  EXPECT_LT(e_mirrored, 0.7 * e_plain);
+
+  // An asymmetric template is refused with the figures.
+  const std::string lopsided =
+      std::string(::testing::TempDir()) + "/mirror_lopsided";
+  {
+    Mesh skew = tmpl;
+    for (int v = 0; v < skew.num_vertices(); ++v)
+      if (skew.positions(v, 0) > 0) skew.positions(v, 2) += 20;
+    DatasetWriter writer;
+    ASSERT_OK(writer.Open(lopsided, skew));
+    for (int s = 0; s < 2; ++s) {
+      ShardData shard;
+      shard.subject = "subject_" + std::to_string(s);
+      shard.split = s == 1 ? "heldout" : "train";
+      shard.subject_neutral = skew;
+      shard.samples.push_back(
+          {"expressions/e0", skew.positions,
+           skew.positions + SideField(skew.positions, 0, false)});
+      ASSERT_OK(writer.WriteShard(shard));
+    }
+    ASSERT_OK(writer.Finish());
+  }
+  TrainerOptions refused = Tiny(lopsided, "lopsided.nfdt");
+  refused.mirror_fraction = 0.5;
+  auto r = Train(refused);
+  EXPECT_THAT(r, StatusIs(absl::StatusCode::kFailedPrecondition));
+  EXPECT_THAT(r.status().message(), HasSubstr("symmetric template"));
+  refused.mirror_fraction = 2;
+  EXPECT_THAT(Train(refused), StatusIs(absl::StatusCode::kInvalidArgument));
+}
+
 TEST(TrainerTest, ZeroEpochsWritesUntrainedModelAndErrorsAreClear) {
   const std::string data = MakeDataset("zero");
   TrainerOptions o = Tiny(data, "zero.nfdt");

@@ -40,6 +40,10 @@ int RunTrain(const std::vector<std::string>& args) {
                "people performed one prompt list)");
   flags.Int("consensus-min-subjects", &o.consensus_min_subjects,
             "training subjects a prompt name needs for a consensus");
+  flags.Double("mirror-fraction", &o.mirror_fraction,
+               "fraction of training samples flipped left to right through "
+               "the template's vertex mirror map (needs a symmetric "
+               "template)");
   flags.Double("lr", &o.learning_rate, "peak learning rate (Adam)");
   flags.Double("final-lr", &o.final_learning_rate_fraction,
                "cosine decay floor, as a fraction of --lr");

@@ -40,6 +40,8 @@ absl::Status TrainerOptions::Validate() const {
   if (vertex_subset < 0) return bad("vertex_subset must be >= 0");
   if (!(consensus_fraction >= 0 && consensus_fraction <= 1))
     return bad("consensus_fraction must be in [0, 1]");
+  if (!(mirror_fraction >= 0 && mirror_fraction <= 1))
+    return bad("mirror_fraction must be in [0, 1]");
   if (consensus_min_subjects < 2)
     return bad("consensus_min_subjects must be >= 2");
   if (!(learning_rate > 0)) return bad("learning_rate must be > 0");
@@ -146,24 +148,92 @@ absl::StatusOr<Samples> LoadAll(const DatasetReader& reader, int threads) {
   return all;
 }
 
+// The template's left-right vertex mirror map (TrainerOptions::
+// mirror_fraction): for each vertex, the vertex nearest its image across the
+// plane x = `mid_x` (mm). FAILED_PRECONDITION, with the figures, when the
+// template is not symmetric: images farther than the median edge, or a map
+// that is not its own inverse, on more than 1% of the vertices. (A sculpted
+// or scanned template is never exactly symmetric: the synthetic one's mirror
+// images are 1.3 mm off at the median, 4.5 mm at most, against 8.1 mm
+// edges.)
+absl::StatusOr<std::vector<int>> MirrorMap(const Mesh& neutral, double mid_x,
+                                           int threads) {
+  const Positions& p = neutral.positions;
+  const int nv = neutral.num_vertices();
+  std::vector<double> edges;
+  for (int f = 0; f < neutral.faces.num_faces(); ++f) {
+    const int32_t* face = neutral.faces.face(f);
+    const int arity = neutral.faces.arity(f);
+    for (int k = 0; k < arity; ++k)
+      edges.push_back((p.row(face[k]) - p.row(face[(k + 1) % arity])).norm());
+  }
+  if (edges.empty())
+    return absl::FailedPreconditionError(
+        "mirror augmentation: the template has no faces");
+  std::nth_element(edges.begin(), edges.begin() + edges.size() / 2,
+                   edges.end());
+  const double tolerance = edges[edges.size() / 2];
+  std::vector<int> map(nv);
+  std::vector<double> distance(nv);
+  ParallelFor(
+      0, nv,
+      [&](int v) {
+        Eigen::RowVector3d image = p.row(v);
+        image.x() = 2 * mid_x - image.x();
+        Eigen::Index best = 0;
+        distance[v] = std::sqrt(
+            (p.rowwise() - image).rowwise().squaredNorm().minCoeff(&best));
+        map[v] = static_cast<int>(best);
+      },
+      threads);
+  int far = 0, not_inverse = 0;
+  for (int v = 0; v < nv; ++v) {
+    far += distance[v] > tolerance;
+    not_inverse += map[map[v]] != v;
+  }
+  if (far > nv / 100 || not_inverse > nv / 100)
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "mirror augmentation needs a left-right symmetric template (about x "
+        "= %.3f mm): %d of %d vertices have no vertex within %.3f mm of "
+        "their mirror image and %d are not their mirror's mirror",
+        mid_x, far, nv, tolerance, not_inverse));
+  return map;
+}
+
 // Appends one sample's features over `vertices` to the batch; with
-// `consensus` its template side is its prompt's consensus (when it has one).
+// `consensus` its template side is its prompt's consensus (when it has one);
+// with `mirror` (the template's mirror map) the sample is flipped left to
+// right: at vertex v, the template side's and the subject's displacements
+// and the subject's offset from the template are those at mirror[v], their x
+// negated.
 void AddToBatch(const nn::ModelConfig& config, const PositionsF& t0,
                 const Samples& samples, int index,
                 const std::vector<int>& vertices, nn::Batch* batch,
-                bool consensus = false) {
+                bool consensus = false,
+                const std::vector<int>* mirror = nullptr) {
   const Samples::Item& item = samples.items[index];
   const PositionsF& s0 = samples.neutrals[item.shard];
   const PositionsF& template_side = consensus && item.consensus >= 0
                                         ? samples.consensus[item.consensus]
                                         : item.template_expression;
   const int n = static_cast<int>(vertices.size());
-  PositionsF t0s(n, 3), tss(n, 3), s0s(n, 3);
+  PositionsF t0s(n, 3), tss(n, 3), s0s(n, 3), ds(n, 3);
+  const Eigen::RowVector3f flip(-1, 1, 1);
   for (int i = 0; i < n; ++i) {
     const int v = vertices[i];
     t0s.row(i) = t0.row(v);
-    tss.row(i) = template_side.row(v);
-    s0s.row(i) = s0.row(v);
+    if (mirror == nullptr) {
+      tss.row(i) = template_side.row(v);
+      s0s.row(i) = s0.row(v);
+      ds.row(i) = item.subject_expression.row(v) - s0.row(v);
+    } else {
+      const int w = (*mirror)[v];
+      tss.row(i) =
+          t0.row(v) + (template_side.row(w) - t0.row(w)).cwiseProduct(flip);
+      s0s.row(i) = t0.row(v) + (s0.row(w) - t0.row(w)).cwiseProduct(flip);
+      ds.row(i) =
+          (item.subject_expression.row(w) - s0.row(w)).cwiseProduct(flip);
+    }
   }
   nn::FeaturesF tf = nn::TemplateFeatures(config, t0s, tss);
   nn::FeaturesF gf = nn::TargetFeatures(config, s0s, t0s);
@@ -174,8 +244,7 @@ void AddToBatch(const nn::ModelConfig& config, const PositionsF& t0,
   const float inv = static_cast<float>(1.0 / config.displacement_scale_mm);
   for (int i = 0; i < n; ++i)
     for (int k = 0; k < 3; ++k)
-      batch->target_displacement.push_back(
-          (item.subject_expression(vertices[i], k) - s0(vertices[i], k)) * inv);
+      batch->target_displacement.push_back(ds(i, k) * inv);
   batch->samples += 1;
   batch->vertices = n;
 }
@@ -229,6 +298,7 @@ std::vector<std::pair<std::string, std::string>> ScheduleOptions(
           {"vertex_subset", absl::StrCat(o.vertex_subset)},
           {"consensus_fraction", absl::StrCat(o.consensus_fraction)},
           {"consensus_min_subjects", absl::StrCat(o.consensus_min_subjects)},
+          {"mirror_fraction", absl::StrCat(o.mirror_fraction)},
           {"learning_rate", absl::StrCat(o.learning_rate)},
           {"final_learning_rate_fraction",
            absl::StrCat(o.final_learning_rate_fraction)},
@@ -378,6 +448,15 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
   }
   const PositionsF t0 = dataset_template.positions.cast<float>();
   const int nv = reader.template_vertices();
+  std::vector<int> mirror_map;
+  if (o.mirror_fraction > 0) {
+    absl::StatusOr<std::vector<int>> map =
+        MirrorMap(dataset_template, o.model.center_mm[0], o.threads);
+    if (!map.ok())
+      return absl::FailedPreconditionError(
+          absl::StrCat(o.dataset_dir, ": ", map.status().message()));
+    mirror_map = *std::move(map);
+  }
 
   summary.train_samples = static_cast<int>(train.size());
   summary.heldout_samples = static_cast<int>(heldout.size());
@@ -515,8 +594,12 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
         const bool consensus =
             o.consensus_fraction > 0 && std::uniform_real_distribution<double>(
                                             0, 1)(rng) < o.consensus_fraction;
+        const bool mirror = o.mirror_fraction > 0 &&
+                            std::uniform_real_distribution<double>(0, 1)(rng) <
+                                o.mirror_fraction;
         AddToBatch(o.model, t0, samples, order[i],
-                   VertexSubset(nv, o.vertex_subset, rng), &batch, consensus);
+                   VertexSubset(nv, o.vertex_subset, rng), &batch, consensus,
+                   mirror ? &mirror_map : nullptr);
       }
       lr = LearningRate(o, step, total_steps);
       NFDT_ASSIGN_OR_RETURN(double loss, learner->Step(batch, lr));

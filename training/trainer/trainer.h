@@ -51,6 +51,13 @@ struct TrainerOptions {
   // does: the situation at inference).
   double consensus_fraction = 0;
   int consensus_min_subjects = 10;
+  // Fraction of training samples flipped left to right (x about the
+  // template's mid-plane) through the template's vertex mirror map: the
+  // mirrored person is another identity doing the mirrored expression, so the
+  // training people count twice. Needs a left-right symmetric template (each
+  // vertex's mirror image within a median edge of a template vertex,
+  // the map its own inverse); FAILED_PRECONDITION otherwise.
+  double mirror_fraction = 0;
   double learning_rate = 1e-3;
   double final_learning_rate_fraction = 0.05;  // cosine decay to lr * this
   int warmup_steps = 100;
