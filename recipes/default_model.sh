@@ -38,7 +38,7 @@ mkdir -p "$WORK" "$ROOT/models"
 "$NFDT" train --dataset "$WORK/dataset" --template-rig "$WORK/world/template/rig" \
   --out "$ROOT/models/default.nfdt" --checkpoint "$WORK/default.ckpt" --resume \
   --log "$ROOT/models/default.csv" --plot "$ROOT/models/default.png" \
-  --width 64 --blocks 3 --heads 4 --mlp-ratio 2 --attention induced --inducing 64 --delta-skip --correction-gate 0.3 --position-bands 6 \
+  --width 64 --blocks 3 --heads 4 --mlp-ratio 2 --attention induced --inducing 64 --delta-skip --correction-gate 0.3 --position-bands 6 --linear-map --identity-code \
   --vertex-subset 384 --batch 8 --epochs 120 --samples-per-epoch 1024 \
   --consensus-fraction 0.5 \
   --lr 1e-3 --final-lr 0.05 --warmup 100 --validation-samples 48 \
