@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <random>
 
 #include "core/base/files.h"
@@ -29,35 +30,50 @@ Positions Field(const Positions& p, double a) {
   return d;
 }
 
-// 4 subjects (3 train, the third held out: inside the training range) of 6
-// samples on a 6 x 6 grid; the subject expression scales with the subject's
-// bump, so delta transfer is wrong by a learnable amount.
-std::string MakeDataset(const std::string& name) {
+// Writes a dataset over `tmpl` into the temp folder "trainer_<name>":
+// subjects subject_0.. (`heldout` in the held-out split, the rest training),
+// fill(s, &shard) giving each one's neutral and samples.
+std::string WriteDataset(const std::string& name, const Mesh& tmpl,
+                         int subjects, int heldout,
+                         const std::function<void(int, ShardData*)>& fill) {
   const std::string folder =
       std::string(::testing::TempDir()) + "/trainer_" + name;
-  const Mesh tmpl = GridPatch(6, 10);
   DatasetWriter writer;
   EXPECT_OK(writer.Open(folder, tmpl));
-  for (int s = 0; s < 4; ++s) {
+  for (int s = 0; s < subjects; ++s) {
     ShardData shard;
     shard.subject = "subject_" + std::to_string(s);
-    shard.split = s == 2 ? "heldout" : "train";
-    const double bump = 6 + 5 * s;
-    shard.subject_neutral = GridPatch(6, bump);
-    for (int e = 0; e < 6; ++e) {
-      const double a = -5 + 2 * e;
-      ShardSample sample;
-      sample.name = "expressions/e" + std::to_string(e);
-      sample.template_expression = tmpl.positions + Field(tmpl.positions, a);
-      sample.subject_expression =
-          shard.subject_neutral.positions +
-          Field(shard.subject_neutral.positions, a) * (bump / 10);
-      shard.samples.push_back(sample);
-    }
+    shard.split = s == heldout ? "heldout" : "train";
+    fill(s, &shard);
     EXPECT_OK(writer.WriteShard(shard));
   }
   EXPECT_OK(writer.Finish());
   return folder;
+}
+
+// Static sample "expressions/e<e>".
+ShardSample Expression(int e, Positions template_expression,
+                       Positions subject_expression) {
+  return {"expressions/e" + std::to_string(e), std::move(template_expression),
+          std::move(subject_expression)};
+}
+
+// 4 subjects (3 train, the third held out: inside the training range) of 6
+// samples on a 6 x 6 grid; the subject expression scales with the subject's
+// bump, so delta transfer is wrong by a learnable amount.
+std::string MakeDataset(const std::string& name) {
+  const Mesh tmpl = GridPatch(6, 10);
+  return WriteDataset(name, tmpl, 4, 2, [&](int s, ShardData* shard) {
+    const double bump = 6 + 5 * s;
+    shard->subject_neutral = GridPatch(6, bump);
+    const Positions& s0 = shard->subject_neutral.positions;
+    for (int e = 0; e < 6; ++e) {
+      const double a = -5 + 2 * e;
+      shard->samples.push_back(
+          Expression(e, tmpl.positions + Field(tmpl.positions, a),
+                     s0 + Field(s0, a) * (bump / 10)));
+    }
+  });
 }
 
 TrainerOptions Tiny(const std::string& dataset, const std::string& out) {
@@ -184,30 +200,17 @@ Positions PromptField(const Positions& p, int e) {
   return Field(p, -5 + 2 * e);
 }
 std::string MakePromptDataset(const std::string& name) {
-  const std::string folder =
-      std::string(::testing::TempDir()) + "/trainer_" + name;
   const Mesh tmpl = GridPatch(6, 10);
-  DatasetWriter writer;
-  EXPECT_OK(writer.Open(folder, tmpl));
-  for (int s = 0; s < kPromptSubjects; ++s) {
-    ShardData shard;
-    shard.subject = "subject_" + std::to_string(s);
-    shard.split = s == kHeldOut ? "heldout" : "train";
-    shard.subject_neutral = GridPatch(6, PromptBump(s));
-    for (int e = 0; e < 6; ++e) {
-      ShardSample sample;
-      sample.name = "expressions/e" + std::to_string(e);
-      sample.template_expression =
-          tmpl.positions + PromptField(tmpl.positions, e) * PromptGain(s);
-      sample.subject_expression =
-          shard.subject_neutral.positions +
-          PromptField(shard.subject_neutral.positions, e) * PromptGain(s);
-      shard.samples.push_back(sample);
-    }
-    EXPECT_OK(writer.WriteShard(shard));
-  }
-  EXPECT_OK(writer.Finish());
-  return folder;
+  return WriteDataset(
+      name, tmpl, kPromptSubjects, kHeldOut, [&](int s, ShardData* shard) {
+        shard->subject_neutral = GridPatch(6, PromptBump(s));
+        const Positions& s0 = shard->subject_neutral.positions;
+        for (int e = 0; e < 6; ++e)
+          shard->samples.push_back(Expression(
+              e,
+              tmpl.positions + PromptField(tmpl.positions, e) * PromptGain(s),
+              s0 + PromptField(s0, e) * PromptGain(s)));
+      });
 }
 
 // Mean error of a model on the held-out person when the template side is
@@ -307,31 +310,16 @@ TEST(TrainerTest, MirrorAugmentationTeachesTheOtherSide) {
   // (gain 1.25) is asked for the mirrored motions. Trained with mirrored
   // samples, the model has seen right-side motion at a person's gain; without,
   // it has not.
-  const std::string folder = std::string(::testing::TempDir()) + "/mirror";
   const Mesh tmpl = GridPatch(7, 10);
-  {
-    DatasetWriter writer;
-    ASSERT_OK(writer.Open(folder, tmpl));
-    for (int s = 0; s < 6; ++s) {
-      ShardData shard;
-      shard.subject = "subject_" + std::to_string(s);
-      shard.split = s == 3 ? "heldout" : "train";
-      shard.subject_neutral = GridPatch(7, PromptBump(s));
-      for (int e = 0; e < 4; ++e) {
-        ShardSample sample;
-        sample.name = "expressions/e" + std::to_string(e);
-        sample.template_expression =
-            tmpl.positions + SideField(tmpl.positions, e, false);
-        sample.subject_expression =
-            shard.subject_neutral.positions +
-            SideField(shard.subject_neutral.positions, e, false) *
-                PromptGain(s);
-        shard.samples.push_back(sample);
-      }
-      ASSERT_OK(writer.WriteShard(shard));
-    }
-    ASSERT_OK(writer.Finish());
-  }
+  const std::string folder =
+      WriteDataset("mirror", tmpl, 6, 3, [&](int s, ShardData* shard) {
+        shard->subject_neutral = GridPatch(7, PromptBump(s));
+        const Positions& s0 = shard->subject_neutral.positions;
+        for (int e = 0; e < 4; ++e)
+          shard->samples.push_back(Expression(
+              e, tmpl.positions + SideField(tmpl.positions, e, false),
+              s0 + SideField(s0, e, false) * PromptGain(s)));
+      });
   TrainerOptions plain = Learning(folder, "plain_mirror.nfdt");
   plain.epochs = 60;
   plain.batch_size = 5;
@@ -367,26 +355,16 @@ TEST(TrainerTest, MirrorAugmentationTeachesTheOtherSide) {
   EXPECT_LT(e_mirrored, 0.7 * e_plain);
 
   // An asymmetric template is refused with the figures.
+  Mesh skew = tmpl;
+  for (int v = 0; v < skew.num_vertices(); ++v)
+    if (skew.positions(v, 0) > 0) skew.positions(v, 2) += 20;
   const std::string lopsided =
-      std::string(::testing::TempDir()) + "/mirror_lopsided";
-  {
-    Mesh skew = tmpl;
-    for (int v = 0; v < skew.num_vertices(); ++v)
-      if (skew.positions(v, 0) > 0) skew.positions(v, 2) += 20;
-    DatasetWriter writer;
-    ASSERT_OK(writer.Open(lopsided, skew));
-    for (int s = 0; s < 2; ++s) {
-      ShardData shard;
-      shard.subject = "subject_" + std::to_string(s);
-      shard.split = s == 1 ? "heldout" : "train";
-      shard.subject_neutral = skew;
-      shard.samples.push_back(
-          {"expressions/e0", skew.positions,
-           skew.positions + SideField(skew.positions, 0, false)});
-      ASSERT_OK(writer.WriteShard(shard));
-    }
-    ASSERT_OK(writer.Finish());
-  }
+      WriteDataset("mirror_lopsided", skew, 2, 1, [&](int, ShardData* shard) {
+        shard->subject_neutral = skew;
+        shard->samples.push_back(
+            Expression(0, skew.positions,
+                       skew.positions + SideField(skew.positions, 0, false)));
+      });
   TrainerOptions refused = Tiny(lopsided, "lopsided.nfdt");
   refused.mirror_fraction = 0.5;
   auto r = Train(refused);

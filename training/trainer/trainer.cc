@@ -161,12 +161,8 @@ absl::StatusOr<std::vector<int>> MirrorMap(const Mesh& neutral, double mid_x,
   const Positions& p = neutral.positions;
   const int nv = neutral.num_vertices();
   std::vector<double> edges;
-  for (int f = 0; f < neutral.faces.num_faces(); ++f) {
-    const int32_t* face = neutral.faces.face(f);
-    const int arity = neutral.faces.arity(f);
-    for (int k = 0; k < arity; ++k)
-      edges.push_back((p.row(face[k]) - p.row(face[(k + 1) % arity])).norm());
-  }
+  for (const auto& [a, b] : Edges(neutral.faces).edges)
+    edges.push_back((p.row(a) - p.row(b)).norm());
   if (edges.empty())
     return absl::FailedPreconditionError(
         "mirror augmentation: the template has no faces");
