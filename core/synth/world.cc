@@ -67,6 +67,10 @@ absl::Status WorldOptions::Validate() const {
     return absl::InvalidArgumentError(
         "--sequences / --sequence-frames: out of range");
   }
+  if (unit_prompts && !shared_prompts) {
+    return absl::InvalidArgumentError(
+        "unit_prompts: needs shared_prompts (the units open the shared list)");
+  }
   if (eval_static_extra < 0) {
     return absl::InvalidArgumentError("eval_static_extra: must be >= 0");
   }
@@ -149,7 +153,13 @@ World::World(const WorldOptions& options) : options_(options) {
   std::vector<Activations> prompts;
   Rng prompt_rng = Rng::Stream(seed, 102);
   for (int e = 0; options.shared_prompts && e < options.expressions; ++e) {
-    prompts.push_back(RandomCombination(prompt_rng.Next()));
+    if (options.unit_prompts && e < NumActionUnits()) {
+      Activations unit = Activations::Zero(NumActionUnits());
+      unit(e) = 1;
+      prompts.push_back(unit);
+    } else {
+      prompts.push_back(RandomCombination(prompt_rng.Next()));
+    }
   }
   // Training and held-out subjects draw from separate streams, so a world
   // with more training subjects (the default model's recipe) has the same

@@ -35,6 +35,12 @@ struct WorldOptions {
   // person performing a prompt with their own intensity per unit; false:
   // every subject draws its own random combinations.
   bool shared_prompts = true;
+  // With shared_prompts: the prompt list opens with every action unit alone
+  // at full activation (a FACS range-of-motion session, as studios capture
+  // before the combinations), then the random combinations; expressions
+  // counts both (the first min(expressions, #AU) are the single units). The
+  // combinations are the same draws as without it, in the same order.
+  bool unit_prompts = false;
 
   // INVALID_ARGUMENT naming the field when a count is out of range.
   absl::Status Validate() const;

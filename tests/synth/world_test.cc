@@ -247,6 +247,36 @@ TEST(WorldTest, DatabaseSubjectsPerformOnePromptListEachTheirOwnWay) {
   EXPECT_LT(same_units, own.expressions);
 }
 
+TEST(WorldTest, UnitPromptsOpenTheListWithEveryUnitAloneThenTheSameCombos) {
+  WorldOptions o = SmallWorld();
+  o.expressions = NumActionUnits() + 3;
+  o.unit_prompts = true;
+  const World facs(o);
+  WorldOptions combos = SmallWorld();
+  combos.expressions = 3;
+  const World plain(combos);
+  for (const Subject& s : facs.subjects()) {
+    ASSERT_EQ(static_cast<int>(s.expressions.size()), o.expressions);
+    for (int k = 0; k < NumActionUnits(); ++k) {
+      const Activations& a = s.expressions[k].activations;
+      // Unit k alone, at the person's own intensity near full.
+      EXPECT_GT(a(k), 0.4) << s.name << " unit " << k;
+      EXPECT_EQ((a.array() > 0).count(), 1) << s.name << " unit " << k;
+    }
+  }
+  // The combinations after the units are the plain list's prompts: the same
+  // units active for the first subject (intensities are the person's own).
+  for (int e = 0; e < 3; ++e) {
+    const Activations& a =
+        facs.subjects()[0].expressions[NumActionUnits() + e].activations;
+    const Activations& b = plain.subjects()[0].expressions[e].activations;
+    EXPECT_TRUE(((a.array() > 0) == (b.array() > 0)).all()) << "combo " << e;
+  }
+  WorldOptions bad = o;
+  bad.shared_prompts = false;
+  EXPECT_EQ(bad.Validate().code(), absl::StatusCode::kInvalidArgument);
+}
+
 TEST(WorldTest, DatabaseCarriesSmallRigidHeadMotionTruthNone) {
   const World world(SmallWorld());
   const Subject& s = world.subjects()[0];

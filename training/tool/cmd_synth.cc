@@ -128,6 +128,7 @@ absl::Status WriteManifest(const World& world, const std::string& out) {
                    {"topology", "template"}};
   m["head_motion"] = o.head_motion;
   m["shared_prompts"] = o.shared_prompts;
+  m["unit_prompts"] = o.unit_prompts;
   json subjects = json::array();
   for (const synth::Subject& s : world.subjects()) {
     json e = json::array(), q = json::array();
@@ -186,7 +187,7 @@ int RunSynth(const std::vector<std::string>& args) {
   std::string out, res = "lo";
   int seed = 1, subjects = 120, heldout = -1, expressions = 40, sequences = 2,
       frames = 60, eval_subjects = -1, threads = 0;
-  bool head_motion = true, shared_prompts = true;
+  bool head_motion = true, shared_prompts = true, unit_prompts = false;
   flags.String("out", &out, "output folder (the world)", /*required=*/true);
   flags.Int("seed", &seed, "random seed (same seed, same world)");
   flags.Int("subjects", &subjects, "database subjects (train + held out)");
@@ -202,6 +203,10 @@ int RunSynth(const std::vector<std::string>& args) {
   flags.Bool("shared-prompts", &shared_prompts,
              "database expressions from one prompt list for every subject "
              "(each performing it with their own intensities)");
+  flags.Bool("unit-prompts", &unit_prompts,
+             "the shared prompt list opens with every action unit alone at "
+             "full activation (a FACS session), then the combinations; "
+             "--expressions counts both");
   flags.Int("threads", &threads,
             "worker threads (0: three per core, writing waits on the disk)");
   if (int rc = ParseOrExit(flags, args); rc >= 0) return rc;
@@ -215,6 +220,7 @@ int RunSynth(const std::vector<std::string>& args) {
   options.resolution = *r;
   options.expressions = expressions;
   options.shared_prompts = shared_prompts;
+  options.unit_prompts = unit_prompts;
   options.sequences = sequences;
   options.sequence_frames = frames;
   options.eval_subjects = eval_subjects;
