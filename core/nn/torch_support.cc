@@ -10,7 +10,7 @@
 namespace nfdt::nn {
 
 void SetTorchThreads(int threads) {
-  torch::set_num_threads(threads > 0 ? threads : HardwareThreads());
+  torch::set_num_threads(threads > 0 ? threads : ThreadBudget());
 }
 
 absl::StatusOr<torch::Device> ParseDevice(const std::string& device) {

@@ -16,9 +16,10 @@ namespace nfdt::nn {
 // without a GPU, INVALID_ARGUMENT for anything else.
 absl::StatusOr<torch::Device> ParseDevice(const std::string& device);
 
-// Sets LibTorch's intra-op CPU threads: `threads`, or every hardware thread
-// for 0 (LibTorch's own default may be 1: Debian's build starts with one
-// thread whatever the machine has). Process-wide.
+// Sets LibTorch's intra-op CPU threads: `threads`, or the process's thread
+// budget (core/base/parallel.h; every hardware thread unless a command's
+// --threads set it) for 0 (LibTorch's own default may be 1: Debian's build
+// starts with one thread whatever the machine has). Process-wide.
 void SetTorchThreads(int threads);
 
 std::vector<WeightTensor> ModuleWeights(const torch::nn::Module& module);

@@ -1,6 +1,11 @@
 #include "core/base/files.h"
 
+#include <chrono>
+#include <condition_variable>
 #include <filesystem>
+#include <mutex>
+#include <set>
+#include <thread>
 
 #include "core/base/credentials.h"
 #include "core/base/parallel.h"
@@ -63,6 +68,45 @@ TEST(ParallelTest, VisitsEveryIndexOnce) {
   ParallelFor(
       0, 1000, [&](int i) { hits[i]++; }, 4);
   for (int h : hits) EXPECT_EQ(h, 1);
+}
+
+TEST(ParallelTest, AllCoresMeansTheThreadBudget) {
+  // A budget of one thread: "all cores" runs on the caller alone, an
+  // explicit count still gets its threads.
+  SetThreadBudget(1);
+  EXPECT_EQ(ThreadBudget(), 1);
+  std::mutex mutex;
+  std::condition_variable all_arrived;
+  std::set<std::thread::id> ids;
+  // Index 0 waits 200 ms for a second thread, which a budget of one never
+  // starts.
+  ParallelFor(0, 16, [&](int i) {
+    std::unique_lock<std::mutex> lock(mutex);
+    ids.insert(std::this_thread::get_id());
+    all_arrived.notify_all();
+    if (i == 0) {
+      all_arrived.wait_for(lock, std::chrono::milliseconds(200),
+                           [&] { return ids.size() >= 2; });
+    }
+  });
+  EXPECT_EQ(ids.size(), 1u);
+  EXPECT_EQ(*ids.begin(), std::this_thread::get_id());
+  // Three threads asked for: each call holds its index until three threads
+  // have arrived (or 10 s pass), so the first three indices go to three.
+  ids.clear();
+  ParallelFor(
+      0, 16,
+      [&](int) {
+        std::unique_lock<std::mutex> lock(mutex);
+        ids.insert(std::this_thread::get_id());
+        all_arrived.notify_all();
+        all_arrived.wait_for(lock, std::chrono::seconds(10),
+                             [&] { return ids.size() >= 3; });
+      },
+      3);
+  EXPECT_EQ(ids.size(), 3u);
+  SetThreadBudget(0);  // back to every hardware thread
+  EXPECT_EQ(ThreadBudget(), HardwareThreads());
 }
 
 TEST(ProgressTest, FormatsDurationsAndEta) {

@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/base/files.h"
+#include "core/base/parallel.h"
 #include "core/io/mesh_io.h"
 #include "core/nn/engine.h"
 #include "training/evaluation/evaluation.h"
@@ -106,7 +107,7 @@ int RunEval(const std::vector<std::string>& args) {
   std::string template_path, template_frames, target_neutral, ground_truth,
       kind = "static";
   double max_error_mm = 10;
-  int subjects = -1;
+  int subjects = -1, threads = 0;
   flags.String("world", &world, "synthetic world folder (its eval/ is used)");
   flags.String("eval", &eval_dir, "evaluation set folder (overrides --world)");
   std::string dataset;
@@ -137,7 +138,14 @@ int RunEval(const std::vector<std::string>& args) {
   flags.Int("subjects", &subjects,
             "only the first N held-out subjects' cases (-1: all; the "
             "creature is always kept)");
+  flags.Int("threads", &threads,
+            "CPU threads for every method (0: all cores); keeps an eval "
+            "beside a training from slowing both");
   if (int rc = ParseOrExit(flags, args); rc >= 0) return rc;
+  if (threads < 0 || threads > 1024) {
+    return Fail(absl::InvalidArgumentError("--threads: must be in [0, 1024]"));
+  }
+  SetThreadBudget(threads);
   if (!target_database.empty() && dataset.empty()) {
     return Fail(absl::InvalidArgumentError(
         "--target-database goes with --dataset (it holds the truth for the "
