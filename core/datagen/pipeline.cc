@@ -1,5 +1,6 @@
 #include "core/datagen/pipeline.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstring>
@@ -7,10 +8,12 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <set>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "core/base/files.h"
 #include "core/base/hash.h"
@@ -119,6 +122,53 @@ std::string FrameName(const std::string& base, int f) {
 
 }  // namespace
 
+namespace {
+
+// The database's subjects that DatagenOptions::subjects and ::split keep, in
+// database order; the names of the others go to `left_out`.
+absl::StatusOr<std::vector<SubjectEntry>> SelectSubjects(
+    std::vector<SubjectEntry> all, const DatagenOptions& options,
+    std::vector<std::string>* left_out) {
+  for (const SubjectEntry& e : all) left_out->push_back(e.name);
+  std::vector<SubjectEntry> kept;
+  if (!options.subjects.empty()) {
+    std::set<std::string> wanted(options.subjects.begin(),
+                                 options.subjects.end());
+    for (SubjectEntry& e : all) {
+      if (wanted.erase(e.name) > 0) kept.push_back(std::move(e));
+    }
+    if (!wanted.empty()) {
+      return absl::NotFoundError(
+          absl::StrCat(options.database_dir, ": no subject ",
+                       absl::StrJoin(wanted, ", "), " (--subjects)"));
+    }
+  } else {
+    kept = std::move(all);
+  }
+  if (!options.split.empty()) {
+    kept.erase(std::remove_if(kept.begin(), kept.end(),
+                              [&](const SubjectEntry& e) {
+                                return e.split != options.split;
+                              }),
+               kept.end());
+  }
+  std::set<std::string> kept_names;
+  for (const SubjectEntry& e : kept) kept_names.insert(e.name);
+  left_out->erase(std::remove_if(left_out->begin(), left_out->end(),
+                                 [&](const std::string& name) {
+                                   return kept_names.count(name) > 0;
+                                 }),
+                  left_out->end());
+  if (kept.empty() && !options.split.empty()) {
+    return absl::NotFoundError(absl::StrCat(options.database_dir,
+                                            ": no subject of split '",
+                                            options.split, "' (--split)"));
+  }
+  return kept;
+}
+
+}  // namespace
+
 absl::Status DatagenOptions::Validate() const {
   if (template_path.empty()) {
     return absl::InvalidArgumentError("--template: a template rig is required");
@@ -129,6 +179,10 @@ absl::Status DatagenOptions::Validate() const {
   }
   if (out_dir.empty()) {
     return absl::InvalidArgumentError("--out: an output folder is required");
+  }
+  if (!split.empty() && split != "train" && split != "heldout") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--split: 'train' or 'heldout', got '", split, "'"));
   }
   NFDT_RETURN_IF_ERROR(patches.Validate());
   return projection.Validate();
@@ -165,6 +219,9 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
                         PatchProjector::Create(&model, options.projection));
   NFDT_ASSIGN_OR_RETURN(std::vector<SubjectEntry> subjects,
                         ListSubjects(options.database_dir));
+  std::vector<std::string> left_out;
+  NFDT_ASSIGN_OR_RETURN(
+      subjects, SelectSubjects(std::move(subjects), options, &left_out));
 
   std::string truth_dir;
   if (options.use_truth) {
@@ -402,6 +459,10 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
     patch_err_sum += s_patch;
     summary.per_subject.push_back(report);
   }
+  // Subjects left out by --subjects / --split keep their finished shards of
+  // an earlier run in the manifest: a run for a few new people adds them to
+  // a dataset instead of dropping the others.
+  for (const std::string& name : left_out) writer.AdoptFinishedShard(name);
   NFDT_RETURN_IF_ERROR(writer.Finish());
   // For people and tools that open meshes; the reader uses the manifest's.
   NFDT_RETURN_IF_ERROR(

@@ -23,6 +23,12 @@ struct DatagenOptions {
   // database's sibling "truth" folder when it exists, else none.
   std::string truth_dir;
   bool use_truth = true;  // false: never look for truth
+  // Only these subjects of the database, by folder name (empty: all); a name
+  // the database lacks is an error naming it. Then only those of this split
+  // ("train" or "heldout"; "": any). The dataset lists what it holds, so a
+  // dataset of the held-out people alone serves `nfdt eval --dataset`.
+  std::vector<std::string> subjects;
+  std::string split;
   PatchOptions patches;
   ProjectionOptions projection;
   int threads = 0;            // <= 0: all hardware threads

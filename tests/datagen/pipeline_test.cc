@@ -99,6 +99,46 @@ TEST(PipelineTest, WritesAReadableDatasetReportsTruthAndResumes) {
   fs::remove_all(world);
 }
 
+TEST(PipelineTest, SubsetsBySplitOrNameAndAddsToADatasetWithoutDropping) {
+  testing::TestRig t;
+  const std::string world = WriteWorld("subset", &t);
+  DatagenOptions o;
+  o.template_path = world + "/template/rig";
+  o.database_dir = world + "/database";
+  o.out_dir = world + "/dataset";
+  o.patches.num_patches = 12;
+  o.split = "heldout";
+  ASSERT_OK_AND_ASSIGN(DatagenSummary held, RunDatagen(o));
+  EXPECT_EQ(held.subjects, 1);
+  EXPECT_EQ(held.samples, 3);
+  ASSERT_OK_AND_ASSIGN(DatasetReader only, DatasetReader::Open(o.out_dir));
+  ASSERT_EQ(only.num_shards(), 1);
+  EXPECT_EQ(only.shards()[0].subject, "subject1");
+
+  // The other person by name, into the same folder: both listed after.
+  o.split.clear();
+  o.subjects = {"subject0"};
+  ASSERT_OK_AND_ASSIGN(DatagenSummary added, RunDatagen(o));
+  EXPECT_EQ(added.subjects, 1);
+  EXPECT_EQ(added.samples, 3);
+  ASSERT_OK_AND_ASSIGN(DatasetReader both, DatasetReader::Open(o.out_dir));
+  EXPECT_EQ(both.num_shards(), 2);
+  EXPECT_EQ(both.num_samples(), 6);
+
+  o.subjects = {"subject0", "subject7"};
+  EXPECT_THAT(RunDatagen(o),
+              StatusIs(absl::StatusCode::kNotFound,
+                       ::testing::HasSubstr("no subject subject7")));
+  o.subjects = {"subject0"};
+  o.split = "heldout";  // subject0 is a training person
+  EXPECT_THAT(RunDatagen(o), StatusIs(absl::StatusCode::kNotFound,
+                                      ::testing::HasSubstr("'heldout'")));
+  o.split = "test";
+  EXPECT_THAT(RunDatagen(o), StatusIs(absl::StatusCode::kInvalidArgument,
+                                      ::testing::HasSubstr("--split")));
+  fs::remove_all(world);
+}
+
 TEST(PipelineTest, RefusesMeshesThatDoNotMatchTheTemplate) {
   testing::TestRig t;
   const std::string world = WriteWorld("refuse", &t);

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_split.h"
 #include "core/base/flags.h"
 #include "core/datagen/pipeline.h"
 #include "training/tool/cli.h"
@@ -30,6 +32,13 @@ int RunDatagenCommand(const std::vector<std::string>& args) {
       "truth", &o.truth_dir,
       "true template expressions (default: DATABASE/../truth if present)");
   flags.Bool("no-truth-report", &no_truth, "do not look for truth");
+  std::string subjects;
+  flags.String("subjects", &subjects,
+               "only these subjects, comma-separated folder names (default: "
+               "all)");
+  flags.String("split", &o.split,
+               "only the subjects of this split: train or heldout (default: "
+               "any)");
   flags.Int("patches", &o.patches.num_patches, "number of patches K");
   flags.Int("overlap-rings", &o.patches.overlap_rings,
             "vertex rings by which neighbouring patches overlap");
@@ -55,6 +64,10 @@ int RunDatagenCommand(const std::vector<std::string>& args) {
   flags.Bool("quiet", &quiet, "no progress line");
   if (int code = ParseOrExit(flags, args); code >= 0) return code;
   o.use_truth = !no_truth;
+  for (absl::string_view name :
+       absl::StrSplit(subjects, ',', absl::SkipWhitespace())) {
+    o.subjects.emplace_back(absl::StripAsciiWhitespace(name));
+  }
   o.projection.bounded = !unbounded;
   o.projection.remove_rigid_motion = !no_rigid;
   o.resume = !no_resume;
