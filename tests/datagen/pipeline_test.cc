@@ -55,14 +55,20 @@ std::string WriteWorld(const std::string& name, testing::TestRig* rig_out) {
   return root.string();
 }
 
-TEST(PipelineTest, WritesAReadableDatasetReportsTruthAndResumes) {
-  testing::TestRig t;
-  const std::string world = WriteWorld("run", &t);
+// Datagen of WriteWorld's database into WORLD/dataset with `patches` patches.
+DatagenOptions WorldDatagen(const std::string& world, int patches) {
   DatagenOptions o;
   o.template_path = world + "/template/rig";
   o.database_dir = world + "/database";
   o.out_dir = world + "/dataset";
-  o.patches.num_patches = 12;
+  o.patches.num_patches = patches;
+  return o;
+}
+
+TEST(PipelineTest, WritesAReadableDatasetReportsTruthAndResumes) {
+  testing::TestRig t;
+  const std::string world = WriteWorld("run", &t);
+  DatagenOptions o = WorldDatagen(world, 12);
   int progress_calls = 0;
   long long expected_total = 6;
   o.progress = [&](const Progress& p) {
@@ -102,11 +108,7 @@ TEST(PipelineTest, WritesAReadableDatasetReportsTruthAndResumes) {
 TEST(PipelineTest, SubsetsBySplitOrNameAndAddsToADatasetWithoutDropping) {
   testing::TestRig t;
   const std::string world = WriteWorld("subset", &t);
-  DatagenOptions o;
-  o.template_path = world + "/template/rig";
-  o.database_dir = world + "/database";
-  o.out_dir = world + "/dataset";
-  o.patches.num_patches = 12;
+  DatagenOptions o = WorldDatagen(world, 12);
   o.split = "heldout";
   ASSERT_OK_AND_ASSIGN(DatagenSummary held, RunDatagen(o));
   EXPECT_EQ(held.subjects, 1);
@@ -150,11 +152,7 @@ TEST(PipelineTest, RefusesMeshesThatDoNotMatchTheTemplate) {
   other.faces.Add(t.rig.neutral.faces.face(0), 4);  // same faces, new order
   const std::string bad = world + "/database/subject1/expressions/e1.obj";
   ASSERT_OK(WriteMesh(bad, other));
-  DatagenOptions o;
-  o.template_path = world + "/template/rig";
-  o.database_dir = world + "/database";
-  o.out_dir = world + "/dataset";
-  o.patches.num_patches = 8;
+  DatagenOptions o = WorldDatagen(world, 8);
   EXPECT_THAT(RunDatagen(o),
               StatusIs(absl::StatusCode::kFailedPrecondition,
                        ::testing::AllOf(::testing::HasSubstr("e1.obj"),
