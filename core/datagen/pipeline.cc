@@ -120,10 +120,6 @@ std::string FrameName(const std::string& base, int f) {
   return absl::StrFormat("%s#%04d", base, f);
 }
 
-}  // namespace
-
-namespace {
-
 // The database's subjects that DatagenOptions::subjects and ::split keep, in
 // database order; the names of the others go to `left_out`.
 absl::StatusOr<std::vector<SubjectEntry>> SelectSubjects(

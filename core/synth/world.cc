@@ -69,7 +69,8 @@ absl::Status WorldOptions::Validate() const {
   }
   if (unit_prompts && !shared_prompts) {
     return absl::InvalidArgumentError(
-        "unit_prompts: needs shared_prompts (the units open the shared list)");
+        "--unit-prompts: the units open the shared prompt list, so not with "
+        "--no-shared-prompts");
   }
   if (eval_static_extra < 0) {
     return absl::InvalidArgumentError("eval_static_extra: must be >= 0");
