@@ -44,8 +44,8 @@ struct Target {
   std::vector<int> tokens;       // another topology: target vertex indices
   Correspondence at_tokens;      // another topology: of `tokens` only
   Positions template_at_tokens;  // #tokens by 3, mm
-  torch::Tensor code;            // [1, #tokens, D] on the device
-  std::string report;            // how it was registered
+  torch::Tensor code;  // [1, #tokens, D (+ identity_rank)] on the device
+  std::string report;  // how it was registered
   int64_t bytes = 0;
 };
 

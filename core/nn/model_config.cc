@@ -38,6 +38,10 @@ absl::Status ModelConfig::Validate() const {
   if (correction_gate_mm > 0 && !delta_skip)
     return bad("correction_gate_mm", "needs delta_skip");
   if (linear_map && !delta_skip) return bad("linear_map", "needs delta_skip");
+  if (identity_rank < 0 || identity_rank > 256)
+    return bad("identity_rank", "must be in [0, 256]");
+  if (identity_rank > 0 && !(linear_map && identity_code))
+    return bad("identity_rank", "needs linear_map and identity_code");
   return absl::OkStatus();
 }
 
@@ -52,7 +56,7 @@ std::string ModelConfig::Serialize() const {
       "inducing=%d\nquery_chunk=%d\ndelta_skip=%d\n"
       "displacement_scale_mm=%.17g\nposition_scale_mm=%.17g\n"
       "center_mm=%.17g,%.17g,%.17g\ncorrection_gate_mm=%.17g\n"
-      "position_bands=%d\n%s%s",
+      "position_bands=%d\n%s%s%s",
       width, blocks, heads, mlp_ratio, attention, inducing, query_chunk,
       delta_skip ? 1 : 0, displacement_scale_mm, position_scale_mm,
       center_mm[0], center_mm[1], center_mm[2], correction_gate_mm,
@@ -60,7 +64,9 @@ std::string ModelConfig::Serialize() const {
       // Written only when on, so a model without them stays readable by
       // builds that predate the keys (a fleet upgrading servers gradually).
       linear_map ? "linear_map=1\n" : "",
-      identity_code ? "identity_code=1\n" : "");
+      identity_code ? "identity_code=1\n" : "",
+      identity_rank > 0 ? absl::StrCat("identity_rank=", identity_rank, "\n")
+                        : "");
 }
 
 absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
@@ -119,6 +125,8 @@ absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
       int v = 0;
       s = to_int(&v);
       c.identity_code = v != 0;
+    } else if (key == "identity_rank") {  // absent in older files: 0
+      s = to_int(&c.identity_rank);
     } else if (key == "center_mm") {
       std::vector<std::string> xyz = absl::StrSplit(value, ',');
       if (xyz.size() != 3)

@@ -57,6 +57,14 @@ struct ModelConfig {
   // transfer's error. Starts as the identity (no effect). false in older
   // files.
   bool identity_code = false;
+  // With linear_map and identity_code: the map also gets a part linear in
+  // the identity code, M += sum_k z_k G_k, z = a learned projection of the
+  // pooled code to identity_rank numbers, G_k per-vertex 3x3 maps from the
+  // output MLP. A ridge regression of the per-vertex map on the pooled code
+  // (linear in it, a map per vertex) generalises to new people far better
+  // than the network does (models/README.md); this gives the network that
+  // form directly. The G_k start at zero. 0 = off (older files).
+  int identity_rank = 0;
   // Positions enter the encoders with sin/cos(2^k pi p) for k < bands of the
   // normalised position p (a Fourier encoding: an MLP over raw coordinates
   // only draws smooth fields; the corrections are local, a few mm wide).
@@ -72,9 +80,9 @@ struct ModelConfig {
   // "full" or "induced(64)".
   std::string AttentionLabel() const;
 
-  // One "key=value" line per field (linear_map and identity_code only when
-  // on); Parse accepts exactly that text (unknown keys are an error naming
-  // the key).
+  // One "key=value" line per field (linear_map, identity_code and
+  // identity_rank only when on); Parse accepts exactly that text (unknown keys
+  // are an error naming the key).
   std::string Serialize() const;
   static absl::StatusOr<ModelConfig> Parse(const std::string& text);
 };

@@ -37,7 +37,10 @@ torch::Tensor WithPositionBands(const torch::Tensor& features, int bands) {
 
 // Output MLP channels: the displacement (or correction), plus the 3 by 3
 // map M ahead of it with linear_map.
-int64_t OutputChannels(const ModelConfig& c) { return c.linear_map ? 12 : 3; }
+// With identity_rank, the identity_rank maps G_k after those.
+int64_t OutputChannels(const ModelConfig& c) {
+  return c.linear_map ? 12 + 9 * c.identity_rank : 3;
+}
 
 // Identity code size: 3 offset channels times [1, position, bands].
 int64_t IdentityCodeSize(const ModelConfig& c) {
@@ -137,6 +140,11 @@ ShapeTransformerImpl::ShapeTransformerImpl(const ModelConfig& c) : config(c) {
     last->weight.zero_();
     last->bias.zero_();
   }
+  if (c.identity_rank > 0) {
+    identity_projection = register_module(
+        "identity_projection",
+        torch::nn::Linear(IdentityCodeSize(c), c.identity_rank));
+  }
   blocks = register_module("blocks", torch::nn::ModuleList());
   for (int i = 0; i < c.blocks; ++i) {
     BlockOptions bo(d, c.heads);
@@ -176,15 +184,20 @@ torch::Tensor ShapeTransformerImpl::EncodeTarget(
       torch::matmul(basis.transpose(1, 2), offset) / f.size(1);
   torch::Tensor film = identity_mlp->forward(pooled.flatten(1));  // [B, 2D]
   const int64_t d = config.width;
-  return code * (1 + film.narrow(1, 0, d).unsqueeze(1)) +
+  code = code * (1 + film.narrow(1, 0, d).unsqueeze(1)) +
          film.narrow(1, d, d).unsqueeze(1);
+  if (config.identity_rank == 0) return code;
+  // z [B, K] rides on every token, so the engine's cache holds it too.
+  torch::Tensor z = identity_projection->forward(pooled.flatten(1));
+  return torch::cat({code, z.unsqueeze(1).expand({-1, code.size(1), -1})}, 2);
 }
 
 torch::Tensor ShapeTransformerImpl::Decode(
     const torch::Tensor& template_features, const torch::Tensor& target_code) {
+  const int64_t d = config.width, rank = config.identity_rank;
   torch::Tensor x = template_mlp->forward(WithPositionBands(
                         template_features, config.position_bands)) +
-                    target_code;
+                    target_code.narrow(2, 0, d);
   for (const auto& block : *blocks) x = block->as<Block>()->forward(x);
   torch::Tensor out = output_mlp->forward(out_norm(x));
   if (!config.delta_skip) return out;
@@ -201,8 +214,16 @@ torch::Tensor ShapeTransformerImpl::Decode(
   if (config.linear_map) {
     // M d per vertex: [B, N, 3, 3] x [B, N, 3, 1]. Zero where d is, so the
     // gate is not needed on it.
-    torch::Tensor m =
-        out.narrow(2, 0, 9).reshape({out.size(0), out.size(1), 3, 3});
+    torch::Tensor m = out.narrow(2, 0, 9);
+    if (rank > 0) {
+      // M += sum_k z_k G_k: [B, N, K, 9] weighted by z [B or 1, 1, K, 1].
+      torch::Tensor g = out.narrow(2, 12, 9 * rank)
+                            .reshape({out.size(0), out.size(1), rank, 9});
+      torch::Tensor z =
+          target_code.narrow(2, d, rank).narrow(1, 0, 1).unsqueeze(-1);
+      m = m + (g * z).sum(2);
+    }
+    m = m.reshape({out.size(0), out.size(1), 3, 3});
     displacement =
         displacement + torch::matmul(m, delta.unsqueeze(-1)).squeeze(-1);
   }
@@ -222,12 +243,14 @@ double ForwardFlops(const ModelConfig& c, int64_t n) {
   } else {
     per_block += 2 * 2 * nn * nn * d;
   }
-  const double output =
-      2 * nn * (d * d + OutputChannels(c) * d + (c.linear_map ? 9 : 0));
+  const double output = 2 * nn *
+                        (d * d + OutputChannels(c) * d +
+                         (c.linear_map ? 9 : 0) + 9 * c.identity_rank);
   const double identity = c.identity_code
                               ? 2 * nn * IdentityCodeSize(c) +
                                     2 * (IdentityCodeSize(c) * d + 2 * d * d) +
-                                    2 * nn * 2 * d
+                                    2 * nn * 2 * d +
+                                    2 * IdentityCodeSize(c) * c.identity_rank
                               : 0;
   return nn * encoders + c.blocks * per_block + output + identity;
 }

@@ -69,8 +69,10 @@ class ShapeTransformerImpl : public torch::nn::Module {
  public:
   explicit ShapeTransformerImpl(const ModelConfig& config);
 
-  // target_features: [B or 1, N, 6] -> target code [B or 1, N, D]. Depends
-  // only on the target neutral, so the engine caches it per target.
+  // target_features: [B or 1, N, 6] -> target code [B or 1, N, D] (D +
+  // identity_rank with it: the projected identity code, the same on every
+  // token). Depends only on the target neutral, so the engine caches it per
+  // target.
   torch::Tensor EncodeTarget(const torch::Tensor& target_features);
   // template_features: [B, N, 6]; target_code: [B or 1, N, D]. Returns the
   // normalised target displacement [B, N, 3].
@@ -83,7 +85,8 @@ class ShapeTransformerImpl : public torch::nn::Module {
 
   ModelConfig config;
   torch::nn::Sequential template_mlp{nullptr}, target_mlp{nullptr};
-  torch::nn::Sequential identity_mlp{nullptr};  // identity_code only
+  torch::nn::Sequential identity_mlp{nullptr};     // identity_code only
+  torch::nn::Linear identity_projection{nullptr};  // identity_rank only
   torch::nn::ModuleList blocks{nullptr};
   torch::nn::LayerNorm out_norm{nullptr};
   torch::nn::Sequential output_mlp{nullptr};

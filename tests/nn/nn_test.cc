@@ -150,6 +150,16 @@ TEST(ModelConfigTest, SerializeParseRoundTripAndValidation) {
   ASSERT_OK_AND_ASSIGN(ModelConfig mapped, ModelConfig::Parse(c.Serialize()));
   EXPECT_TRUE(mapped.linear_map);
   EXPECT_TRUE(mapped.identity_code);
+  EXPECT_THAT(c.Serialize(), Not(HasSubstr("identity_rank")));
+  c.identity_rank = 4;
+  ASSERT_OK_AND_ASSIGN(ModelConfig ranked, ModelConfig::Parse(c.Serialize()));
+  EXPECT_EQ(ranked.identity_rank, 4);
+  EXPECT_EQ(old.identity_rank, 0);
+  EXPECT_THAT(ModelConfig::Parse("width=16\nheads=2\ndelta_skip=1\n"
+                                 "linear_map=1\nidentity_rank=4\n"),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("identity_rank needs linear_map and "
+                                 "identity_code")));
   EXPECT_THAT(ModelConfig::Parse("width=16\nheads=2\nlinear_map=1\n"),
               StatusIs(absl::StatusCode::kInvalidArgument,
                        HasSubstr("linear_map needs delta_skip")));
@@ -408,6 +418,68 @@ TEST(LearnerTest, LinearMapHeadAppliesItsMatrixToTheTemplateDisplacement) {
   EXPECT_GT(as_delta, 1.0);
 }
 
+// The identity-rank part of the map: M += sum_k z_k G_k with z the projected
+// identity code and G_k output channels 12 + 9k onwards. With the projection
+// set to a constant z = (1, 0.5) through its bias and G_0 = 0.4 I, G_1 =
+// -0.2 I through the output bias, the prediction must be (1 + 0.3) d.
+TEST(LearnerTest, IdentityRankAddsAMapLinearInTheIdentityCode) {
+  const Mesh tmpl = GridPatch(6);
+  LearnerOptions lo;
+  lo.config = TinyConfig("induced");
+  lo.config.delta_skip = true;
+  lo.config.linear_map = true;
+  lo.config.identity_code = true;
+  lo.config.identity_rank = 2;
+  lo.threads = 1;
+  ASSERT_OK_AND_ASSIGN(auto learner, Learner::Create(lo));
+  const Positions d = Expression(tmpl.positions, 4);  // mm
+  const Positions moved = tmpl.positions + d;
+  const FeaturesF tf = TemplateFeatures(lo.config, tmpl.positions, moved);
+  const FeaturesF gf =
+      TargetFeatures(lo.config, GridPatch(6, 14).positions, tmpl.positions);
+  auto batch_for = [&](double scale) {
+    Batch b;
+    b.samples = 1;
+    b.vertices = tmpl.num_vertices();
+    b.template_features.assign(tf.data(), tf.data() + tf.size());
+    b.target_features.assign(gf.data(), gf.data() + gf.size());
+    for (int i = 0; i < b.vertices; ++i)
+      for (int k = 0; k < 3; ++k)
+        b.target_displacement.push_back(static_cast<float>(
+            scale * d(i, k) / lo.config.displacement_scale_mm));
+    return b;
+  };
+  ASSERT_OK_AND_ASSIGN(double untrained, learner->MeanErrorMm(batch_for(1)));
+  EXPECT_LT(untrained, 1e-5);  // the G_k start at zero: delta transfer
+  std::vector<WeightTensor> w = learner->Weights();
+  auto find = [&](const std::string& name) {
+    return std::find_if(w.begin(), w.end(),
+                        [&](const WeightTensor& t) { return t.name == name; });
+  };
+  auto out_bias = find("output_mlp.2.bias");
+  auto z_weight = find("identity_projection.weight");
+  auto z_bias = find("identity_projection.bias");
+  ASSERT_NE(out_bias, w.end());
+  ASSERT_NE(z_weight, w.end());
+  ASSERT_NE(z_bias, w.end());
+  ASSERT_EQ(out_bias->values.size(), 12u + 18u);
+  std::fill(z_weight->values.begin(), z_weight->values.end(), 0.0f);
+  z_bias->values = {1.0f, 0.5f};
+  for (int k : {0, 4, 8}) {
+    out_bias->values[12 + k] = 0.4f;       // G_0 = 0.4 I
+    out_bias->values[12 + 9 + k] = -0.2f;  // G_1 = -0.2 I
+  }
+  ASSERT_OK(learner->SetWeights(w));
+  ASSERT_OK_AND_ASSIGN(double mapped, learner->MeanErrorMm(batch_for(1.3)));
+  ASSERT_OK_AND_ASSIGN(double as_delta, learner->MeanErrorMm(batch_for(1)));
+  std::printf(
+      "identity rank (1 + 0.4 - 0.1) d: %.2g mm off; %.3f mm from "
+      "delta\n",
+      mapped, as_delta);
+  EXPECT_LT(mapped, 1e-4);
+  EXPECT_GT(as_delta, 0.3);
+}
+
 TEST(LearnerTest, OptimizerStateRoundTrip) {
   LearnerOptions lo;
   lo.config = TinyConfig();
@@ -530,6 +602,46 @@ TEST_F(EngineTest, IdentityCodeLetsTheWholeTargetShapeEveryVertex) {
   EXPECT_LT(pointwise, 1e-6);
   EXPECT_LT(untrained_code, 1e-6);
   EXPECT_GT(trained_code, 1e-3);
+}
+
+// The identity-rank map goes through the engine's cached target code: with
+// G_0 = 0.4 I and a projection that reads the pooled code, moving the far
+// corner of the target changes vertex 0 of a block-free network, the same
+// for batches of one and of eight.
+TEST_F(EngineTest, IdentityRankMapReachesEveryVertexThroughTheCache) {
+  ModelConfig c = TinyConfig();
+  c.blocks = 0;
+  c.position_bands = 2;
+  c.delta_skip = true;
+  c.linear_map = true;
+  c.identity_code = true;
+  c.identity_rank = 2;
+  ASSERT_OK_AND_ASSIGN(ModelFile m, UntrainedModel(c, rig_));
+  for (WeightTensor& w : m.weights) {
+    if (w.name == "identity_projection.weight")
+      for (size_t i = 0; i < w.values.size(); ++i)
+        w.values[i] = 0.5f * static_cast<float>(std::sin(1.0 + i));
+    if (w.name == "output_mlp.2.bias")
+      for (int k : {0, 4, 8}) w.values[12 + k] = 0.4f;
+  }
+  const std::string path = TempPath("engine_rank.nfdt");
+  ASSERT_OK(WriteModelFile(path, m));
+  EngineOptions one, eight;
+  one.max_batch = 1;
+  eight.max_batch = 8;
+  ASSERT_OK_AND_ASSIGN(auto e1, Engine::Load(path, one));
+  ASSERT_OK_AND_ASSIGN(auto e8, Engine::Load(path, eight));
+  Mesh near = GridPatch(8, 14), far = near;
+  far.positions.row(63) += Eigen::RowVector3d(0, 0, 6);  // opposite corner
+  const std::vector<Positions> frames(3, rig_.shapes[0].positions);
+  ASSERT_OK_AND_ASSIGN(auto a, e1->Transfer(*e1->RegisterTarget(near), frames));
+  ASSERT_OK_AND_ASSIGN(auto b, e1->Transfer(*e1->RegisterTarget(far), frames));
+  ASSERT_OK_AND_ASSIGN(auto b8, e8->Transfer(*e8->RegisterTarget(far), frames));
+  const double moved = (a[0].row(0) - b[0].row(0)).norm();
+  std::printf("vertex 0 moves %.3g mm when the far corner changes\n", moved);
+  EXPECT_GT(moved, 1e-3);
+  for (int f = 0; f < 3; ++f)
+    EXPECT_LT((b[f] - b8[f]).cwiseAbs().maxCoeff(), 1e-4);
 }
 
 TEST_F(EngineTest, BadFramesAreClearErrors) {

@@ -75,6 +75,9 @@ int RunTrain(const std::vector<std::string>& args) {
   flags.Bool("identity-code", &o.model.identity_code,
              "give every target token a global code of the whole target "
              "neutral (FiLM)");
+  flags.Int("identity-rank", &o.model.identity_rank,
+            "with --linear-map --identity-code: add to the map a part linear "
+            "in a projected identity code of this many numbers (0: off)");
   flags.Double("displacement-scale", &o.model.displacement_scale_mm,
                "input/output displacement unit, mm");
   flags.Double("position-scale", &o.model.position_scale_mm,
