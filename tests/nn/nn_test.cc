@@ -362,6 +362,27 @@ TEST(LearnerTest, CorrectionGateKeepsStillVerticesStill) {
                                        HasSubstr("correction_gate_mm")));
 }
 
+// One sample on the 6 x 6 grid: the template moved by d (#V by 3, mm), the
+// target neutral a 14 mm-high grid, the truth scale * d + offset_mm.
+Batch MappedDeltaBatch(const ModelConfig& config, const Positions& t0,
+                       const Positions& d, double scale,
+                       const Eigen::Vector3d& offset_mm) {
+  const Positions moved = t0 + d;
+  const FeaturesF tf = TemplateFeatures(config, t0, moved);
+  const Positions s0 = GridPatch(6, 14).positions;
+  const FeaturesF gf = TargetFeatures(config, s0, t0);
+  Batch b;
+  b.samples = 1;
+  b.vertices = static_cast<int>(t0.rows());
+  b.template_features.assign(tf.data(), tf.data() + tf.size());
+  b.target_features.assign(gf.data(), gf.data() + gf.size());
+  for (int i = 0; i < b.vertices; ++i)
+    for (int k = 0; k < 3; ++k)
+      b.target_displacement.push_back(static_cast<float>(
+          (scale * d(i, k) + offset_mm(k)) / config.displacement_scale_mm));
+  return b;
+}
+
 // The linear-map head: prediction = d + M d + gated correction, with M and
 // the correction the output layer's 12 channels. Set by hand through the
 // output layer's bias (its weights are zero in an untrained delta-skip model),
@@ -375,22 +396,8 @@ TEST(LearnerTest, LinearMapHeadAppliesItsMatrixToTheTemplateDisplacement) {
   lo.threads = 1;
   ASSERT_OK_AND_ASSIGN(auto learner, Learner::Create(lo));
   const Positions d = Expression(tmpl.positions, 4);  // mm
-  const Positions s0 = GridPatch(6, 14).positions;
-  const Positions moved = tmpl.positions + d;
-  const FeaturesF tf = TemplateFeatures(lo.config, tmpl.positions, moved);
-  const FeaturesF gf = TargetFeatures(lo.config, s0, tmpl.positions);
   auto batch_for = [&](double scale, const Eigen::Vector3d& offset_mm) {
-    Batch b;
-    b.samples = 1;
-    b.vertices = tmpl.num_vertices();
-    b.template_features.assign(tf.data(), tf.data() + tf.size());
-    b.target_features.assign(gf.data(), gf.data() + gf.size());
-    for (int i = 0; i < b.vertices; ++i)
-      for (int k = 0; k < 3; ++k)
-        b.target_displacement.push_back(
-            static_cast<float>((scale * d(i, k) + offset_mm(k)) /
-                               lo.config.displacement_scale_mm));
-    return b;
+    return MappedDeltaBatch(lo.config, tmpl.positions, d, scale, offset_mm);
   };
   const Eigen::Vector3d none = Eigen::Vector3d::Zero();
   // Untrained: delta transfer.
@@ -433,21 +440,9 @@ TEST(LearnerTest, IdentityRankAddsAMapLinearInTheIdentityCode) {
   lo.threads = 1;
   ASSERT_OK_AND_ASSIGN(auto learner, Learner::Create(lo));
   const Positions d = Expression(tmpl.positions, 4);  // mm
-  const Positions moved = tmpl.positions + d;
-  const FeaturesF tf = TemplateFeatures(lo.config, tmpl.positions, moved);
-  const FeaturesF gf =
-      TargetFeatures(lo.config, GridPatch(6, 14).positions, tmpl.positions);
   auto batch_for = [&](double scale) {
-    Batch b;
-    b.samples = 1;
-    b.vertices = tmpl.num_vertices();
-    b.template_features.assign(tf.data(), tf.data() + tf.size());
-    b.target_features.assign(gf.data(), gf.data() + gf.size());
-    for (int i = 0; i < b.vertices; ++i)
-      for (int k = 0; k < 3; ++k)
-        b.target_displacement.push_back(static_cast<float>(
-            scale * d(i, k) / lo.config.displacement_scale_mm));
-    return b;
+    return MappedDeltaBatch(lo.config, tmpl.positions, d, scale,
+                            Eigen::Vector3d::Zero());
   };
   ASSERT_OK_AND_ASSIGN(double untrained, learner->MeanErrorMm(batch_for(1)));
   EXPECT_LT(untrained, 1e-5);  // the G_k start at zero: delta transfer
