@@ -1,6 +1,5 @@
 #include "core/datagen/pipeline.h"
 
-#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstring>
@@ -125,36 +124,22 @@ std::string FrameName(const std::string& base, int f) {
 absl::StatusOr<std::vector<SubjectEntry>> SelectSubjects(
     std::vector<SubjectEntry> all, const DatagenOptions& options,
     std::vector<std::string>* left_out) {
-  for (const SubjectEntry& e : all) left_out->push_back(e.name);
+  std::set<std::string> wanted(options.subjects.begin(),
+                               options.subjects.end());
   std::vector<SubjectEntry> kept;
-  if (!options.subjects.empty()) {
-    std::set<std::string> wanted(options.subjects.begin(),
-                                 options.subjects.end());
-    for (SubjectEntry& e : all) {
-      if (wanted.erase(e.name) > 0) kept.push_back(std::move(e));
+  for (SubjectEntry& e : all) {
+    const bool named = options.subjects.empty() || wanted.erase(e.name) > 0;
+    if (named && (options.split.empty() || e.split == options.split)) {
+      kept.push_back(std::move(e));
+    } else {
+      left_out->push_back(e.name);
     }
-    if (!wanted.empty()) {
-      return absl::NotFoundError(
-          absl::StrCat(options.database_dir, ": no subject ",
-                       absl::StrJoin(wanted, ", "), " (--subjects)"));
-    }
-  } else {
-    kept = std::move(all);
   }
-  if (!options.split.empty()) {
-    kept.erase(std::remove_if(kept.begin(), kept.end(),
-                              [&](const SubjectEntry& e) {
-                                return e.split != options.split;
-                              }),
-               kept.end());
+  if (!wanted.empty()) {
+    return absl::NotFoundError(
+        absl::StrCat(options.database_dir, ": no subject ",
+                     absl::StrJoin(wanted, ", "), " (--subjects)"));
   }
-  std::set<std::string> kept_names;
-  for (const SubjectEntry& e : kept) kept_names.insert(e.name);
-  left_out->erase(std::remove_if(left_out->begin(), left_out->end(),
-                                 [&](const std::string& name) {
-                                   return kept_names.count(name) > 0;
-                                 }),
-                  left_out->end());
   if (kept.empty() && !options.split.empty()) {
     return absl::NotFoundError(absl::StrCat(options.database_dir,
                                             ": no subject of split '",
