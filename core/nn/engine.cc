@@ -139,7 +139,7 @@ class TorchEngine : public Engine {
                            {1, features.rows(), nn::kFeatureChannels},
                            torch::kFloat32)
               .to(device_);
-      target->code = net_->EncodeTarget(f).contiguous();
+      target->code = net_->EncodeTarget(f, VertexCodesAt(*target)).contiguous();
       if (device_.is_cpu()) target->code = target->code.clone();
     }));
     target->bytes = target->code.numel() * 4 + neutral.positions.size() * 8 +
@@ -256,6 +256,35 @@ class TorchEngine : public Engine {
   }
 
  private:
+  // [1, #tokens, D]: the model's vertex table at the target's tokens (a
+  // template vertex each, or for another topology its corresponding
+  // template triangle's corners, barycentric-weighted); undefined when the
+  // model has none.
+  torch::Tensor VertexCodesAt(const Target& target) {
+    if (model_.config.vertex_codes == 0) return {};
+    const int64_t n = target.template_at_tokens.rows();
+    const int64_t k = target.same_topology ? 1 : 3;
+    std::vector<int64_t> corners(static_cast<size_t>(n * k));
+    std::vector<float> weights(static_cast<size_t>(n * k), 1.0f);
+    for (int64_t i = 0; i < n; ++i) {
+      if (target.same_topology) {
+        corners[i] = i;
+        continue;
+      }
+      const Correspondence& c = target.at_tokens;
+      for (int j = 0; j < 3; ++j) {
+        corners[i * 3 + j] = c.template_triangles(c.triangle[i], j);
+        weights[i * 3 + j] = static_cast<float>(c.barycentric(i, j));
+      }
+    }
+    torch::Tensor ct =
+        torch::from_blob(corners.data(), {1, n, k}, torch::kInt64).to(device_);
+    torch::Tensor wt =
+        torch::from_blob(weights.data(), {1, n, k}, torch::kFloat32)
+            .to(device_);
+    return net_->VertexCodes(ct, wt);
+  }
+
   struct Slot {
     std::shared_ptr<Target> target;
     std::list<std::string>::iterator position;
@@ -326,6 +355,12 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Load(
   nn::ShapeTransformer net{nullptr};
   NFDT_RETURN_IF_ERROR(nn::CatchTorch(
       model_path, [&] { net = nn::ShapeTransformer(model.config); }));
+  if (model.config.vertex_codes != 0 &&
+      model.config.vertex_codes != model.template_rig.neutral.num_vertices())
+    return absl::InvalidArgumentError(absl::StrCat(
+        model_path, ": config vertex_codes ", model.config.vertex_codes,
+        " is not the template's vertex count ",
+        model.template_rig.neutral.num_vertices()));
   absl::Status weights = nn::SetModuleWeights(*net, model.weights);
   if (!weights.ok())
     return absl::InvalidArgumentError(

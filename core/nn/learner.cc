@@ -22,6 +22,10 @@ absl::Status Batch::Validate() const {
     return absl::InvalidArgumentError(
         absl::StrCat("batch: arrays do not match ", samples, " samples of ",
                      vertices, " vertices"));
+  if (!template_vertex.empty() && template_vertex.size() != n)
+    return absl::InvalidArgumentError(absl::StrCat(
+        "batch: template_vertex has ", template_vertex.size(), " entries for ",
+        samples, " samples of ", vertices, " vertices"));
   return absl::OkStatus();
 }
 
@@ -51,7 +55,7 @@ class TorchLearner : public Learner {
 
   absl::StatusOr<double> Step(const Batch& batch,
                               double learning_rate) override {
-    NFDT_RETURN_IF_ERROR(batch.Validate());
+    NFDT_RETURN_IF_ERROR(CheckBatch(batch));
     double loss_value = 0;
     NFDT_RETURN_IF_ERROR(CatchTorch("training step", [&] {
       for (auto& group : optimizer_->param_groups()) {
@@ -61,7 +65,8 @@ class TorchLearner : public Learner {
       net_->train();
       auto [tmpl, tgt, truth] = ToTensors(batch);
       optimizer_->zero_grad();
-      torch::Tensor loss = torch::mse_loss(net_->forward(tmpl, tgt), truth);
+      torch::Tensor loss =
+          torch::mse_loss(net_->forward(tmpl, tgt, VertexCodes(batch)), truth);
       loss.backward();
       optimizer_->step();
       loss_value = loss.item<double>();
@@ -72,13 +77,13 @@ class TorchLearner : public Learner {
   }
 
   absl::StatusOr<double> MeanErrorMm(const Batch& batch) override {
-    NFDT_RETURN_IF_ERROR(batch.Validate());
+    NFDT_RETURN_IF_ERROR(CheckBatch(batch));
     double error = 0;
     NFDT_RETURN_IF_ERROR(CatchTorch("validation", [&] {
       torch::NoGradGuard no_grad;
       net_->eval();
       auto [tmpl, tgt, truth] = ToTensors(batch);
-      torch::Tensor diff = net_->forward(tmpl, tgt) - truth;
+      torch::Tensor diff = net_->forward(tmpl, tgt, VertexCodes(batch)) - truth;
       error = diff.norm(2, {-1}).mean().item<double>() *
               options_.config.displacement_scale_mm;
     }));
@@ -120,6 +125,32 @@ class TorchLearner : public Learner {
   const ModelConfig& config() const override { return options_.config; }
 
  private:
+  absl::Status CheckBatch(const Batch& batch) const {
+    NFDT_RETURN_IF_ERROR(batch.Validate());
+    const int64_t codes = options_.config.vertex_codes;
+    if (codes == 0) return absl::OkStatus();
+    if (batch.template_vertex.empty())
+      return absl::InvalidArgumentError(
+          "batch: the model has vertex codes; template_vertex is empty");
+    for (int64_t v : batch.template_vertex)
+      if (v < 0 || v >= codes)
+        return absl::InvalidArgumentError(
+            absl::StrCat("batch: template_vertex ", v, " is outside the ",
+                         codes, " template vertices"));
+    return absl::OkStatus();
+  }
+
+  // [B, N, D] vertex codes of the batch's tokens (undefined without them).
+  torch::Tensor VertexCodes(const Batch& b) {
+    if (options_.config.vertex_codes == 0) return {};
+    torch::Tensor index =
+        torch::from_blob(const_cast<int64_t*>(b.template_vertex.data()),
+                         {b.samples, b.vertices, 1}, torch::kInt64)
+            .to(device_);
+    return net_->VertexCodes(index, torch::ones({b.samples, b.vertices, 1},
+                                                torch::TensorOptions(device_)));
+  }
+
   std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> ToTensors(
       const Batch& b) const {
     auto make = [&](const std::vector<float>& v, int64_t channels) {

@@ -20,12 +20,15 @@ namespace nfdt::nn {
 //   template_features  samples * vertices * 6
 //   target_features    samples * vertices * 6
 //   target_displacement samples * vertices * 3, (S_P - S0) / ds (normalised)
+//   template_vertex    samples * vertices, each token's template vertex
+//                      (needed with ModelConfig::vertex_codes, else empty)
 struct Batch {
   int samples = 0;
   int vertices = 0;
   std::vector<float> template_features;
   std::vector<float> target_features;
   std::vector<float> target_displacement;
+  std::vector<int64_t> template_vertex;
 
   absl::Status Validate() const;
 };

@@ -42,6 +42,8 @@ absl::Status ModelConfig::Validate() const {
     return bad("identity_rank", "must be in [0, 256]");
   if (identity_rank > 0 && !(linear_map && identity_code))
     return bad("identity_rank", "needs linear_map and identity_code");
+  if (vertex_codes < 0 || vertex_codes > 10'000'000)
+    return bad("vertex_codes", "must be in [0, 10000000]");
   return absl::OkStatus();
 }
 
@@ -56,7 +58,7 @@ std::string ModelConfig::Serialize() const {
       "inducing=%d\nquery_chunk=%d\ndelta_skip=%d\n"
       "displacement_scale_mm=%.17g\nposition_scale_mm=%.17g\n"
       "center_mm=%.17g,%.17g,%.17g\ncorrection_gate_mm=%.17g\n"
-      "position_bands=%d\n%s%s%s",
+      "position_bands=%d\n%s%s%s%s",
       width, blocks, heads, mlp_ratio, attention, inducing, query_chunk,
       delta_skip ? 1 : 0, displacement_scale_mm, position_scale_mm,
       center_mm[0], center_mm[1], center_mm[2], correction_gate_mm,
@@ -66,7 +68,9 @@ std::string ModelConfig::Serialize() const {
       linear_map ? "linear_map=1\n" : "",
       identity_code ? "identity_code=1\n" : "",
       identity_rank > 0 ? absl::StrCat("identity_rank=", identity_rank, "\n")
-                        : "");
+                        : "",
+      vertex_codes > 0 ? absl::StrCat("vertex_codes=", vertex_codes, "\n")
+                       : "");
 }
 
 absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
@@ -127,6 +131,8 @@ absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
       c.identity_code = v != 0;
     } else if (key == "identity_rank") {  // absent in older files: 0
       s = to_int(&c.identity_rank);
+    } else if (key == "vertex_codes") {  // absent in older files: 0
+      s = to_int(&c.vertex_codes);
     } else if (key == "center_mm") {
       std::vector<std::string> xyz = absl::StrSplit(value, ',');
       if (xyz.size() != 3)

@@ -65,6 +65,15 @@ struct ModelConfig {
   // than the network does (models/README.md); this gives the network that
   // form directly. The G_k start at zero. 0 = off (older files).
   int identity_rank = 0;
+  // A learned code per template vertex (D numbers, starting at zero) added
+  // to the target tokens: the value is the template's vertex count, 0 = off
+  // (older files). A Fourier encoding of the position draws smooth fields a
+  // few mm wide at best; a person's way of moving changes across a lip
+  // line or an eyelid within a vertex or two, and a per-vertex table (one
+  // row per template vertex, as the ridge regression's per-vertex maps have)
+  // can hold that. A target of another topology reads the table at its
+  // correspondence (barycentric weights of a template triangle).
+  int vertex_codes = 0;
   // Positions enter the encoders with sin/cos(2^k pi p) for k < bands of the
   // normalised position p (a Fourier encoding: an MLP over raw coordinates
   // only draws smooth fields; the corrections are local, a few mm wide).
@@ -80,9 +89,9 @@ struct ModelConfig {
   // "full" or "induced(64)".
   std::string AttentionLabel() const;
 
-  // One "key=value" line per field (linear_map, identity_code and
-  // identity_rank only when on); Parse accepts exactly that text (unknown keys
-  // are an error naming the key).
+  // One "key=value" line per field (linear_map, identity_code,
+  // identity_rank and vertex_codes only when on); Parse accepts exactly that
+  // text (unknown keys are an error naming the key).
   std::string Serialize() const;
   static absl::StatusOr<ModelConfig> Parse(const std::string& text);
 };

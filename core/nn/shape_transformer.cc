@@ -145,6 +145,11 @@ ShapeTransformerImpl::ShapeTransformerImpl(const ModelConfig& c) : config(c) {
         "identity_projection",
         torch::nn::Linear(IdentityCodeSize(c), c.identity_rank));
   }
+  if (c.vertex_codes > 0) {
+    // Zero: no effect until trained.
+    vertex_table =
+        register_parameter("vertex_table", torch::zeros({c.vertex_codes, d}));
+  }
   blocks = register_module("blocks", torch::nn::ModuleList());
   for (int i = 0; i < c.blocks; ++i) {
     BlockOptions bo(d, c.heads);
@@ -169,10 +174,20 @@ ShapeTransformerImpl::ShapeTransformerImpl(const ModelConfig& c) : config(c) {
   }
 }
 
+torch::Tensor ShapeTransformerImpl::VertexCodes(const torch::Tensor& corners,
+                                                const torch::Tensor& weights) {
+  std::vector<int64_t> rows = corners.sizes().vec();
+  rows.push_back(config.width);
+  torch::Tensor gathered =
+      vertex_table.index_select(0, corners.flatten()).view(rows);
+  return (gathered * weights.unsqueeze(-1)).sum(-2);  // [..., D]
+}
+
 torch::Tensor ShapeTransformerImpl::EncodeTarget(
-    const torch::Tensor& target_features) {
+    const torch::Tensor& target_features, const torch::Tensor& vertex_code) {
   torch::Tensor f = WithPositionBands(target_features, config.position_bands);
   torch::Tensor code = target_mlp->forward(f);
+  if (config.vertex_codes > 0) code = code + vertex_code;
   if (!config.identity_code) return code;
   // [B, N, 3] offsets, [B, N, 1 + 3 + 6 bands] basis: the mean of their
   // outer product over the vertices, [B, 3 * basis].
@@ -252,7 +267,9 @@ double ForwardFlops(const ModelConfig& c, int64_t n) {
                                     2 * nn * 2 * d +
                                     2 * IdentityCodeSize(c) * c.identity_rank
                               : 0;
-  return nn * encoders + c.blocks * per_block + output + identity;
+  const double vertex_codes = c.vertex_codes > 0 ? nn * d : 0;
+  return nn * encoders + c.blocks * per_block + output + identity +
+         vertex_codes;
 }
 
 double MeasureMatmulGflops(int n, int repeats) {

@@ -72,21 +72,32 @@ class ShapeTransformerImpl : public torch::nn::Module {
   // target_features: [B or 1, N, 6] -> target code [B or 1, N, D] (D +
   // identity_rank with it: the projected identity code, the same on every
   // token). Depends only on the target neutral, so the engine caches it per
-  // target.
-  torch::Tensor EncodeTarget(const torch::Tensor& target_features);
+  // target. vertex_code: [B or 1, N, D], the vertex table read at the
+  // tokens (VertexCodes); needed with config.vertex_codes, ignored without.
+  torch::Tensor EncodeTarget(const torch::Tensor& target_features,
+                             const torch::Tensor& vertex_code = {});
+  // The vertex table read at template vertices: corners [..., K] (int64
+  // template vertex indices) weighted by weights [..., K] (a triangle's
+  // barycentric coordinates, or K = 1 and weight 1 for a template vertex
+  // itself) -> [..., D].
+  torch::Tensor VertexCodes(const torch::Tensor& corners,
+                            const torch::Tensor& weights);
   // template_features: [B, N, 6]; target_code: [B or 1, N, D]. Returns the
   // normalised target displacement [B, N, 3].
   torch::Tensor Decode(const torch::Tensor& template_features,
                        const torch::Tensor& target_code);
   torch::Tensor forward(const torch::Tensor& template_features,
-                        const torch::Tensor& target_features) {
-    return Decode(template_features, EncodeTarget(target_features));
+                        const torch::Tensor& target_features,
+                        const torch::Tensor& vertex_code = {}) {
+    return Decode(template_features,
+                  EncodeTarget(target_features, vertex_code));
   }
 
   ModelConfig config;
   torch::nn::Sequential template_mlp{nullptr}, target_mlp{nullptr};
   torch::nn::Sequential identity_mlp{nullptr};     // identity_code only
   torch::nn::Linear identity_projection{nullptr};  // identity_rank only
+  torch::Tensor vertex_table;  // vertex_codes only: [vertex_codes, D]
   torch::nn::ModuleList blocks{nullptr};
   torch::nn::LayerNorm out_norm{nullptr};
   torch::nn::Sequential output_mlp{nullptr};

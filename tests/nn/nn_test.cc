@@ -155,6 +155,14 @@ TEST(ModelConfigTest, SerializeParseRoundTripAndValidation) {
   ASSERT_OK_AND_ASSIGN(ModelConfig ranked, ModelConfig::Parse(c.Serialize()));
   EXPECT_EQ(ranked.identity_rank, 4);
   EXPECT_EQ(old.identity_rank, 0);
+  EXPECT_THAT(c.Serialize(), Not(HasSubstr("vertex_codes")));
+  c.vertex_codes = 64;
+  ASSERT_OK_AND_ASSIGN(ModelConfig coded, ModelConfig::Parse(c.Serialize()));
+  EXPECT_EQ(coded.vertex_codes, 64);
+  EXPECT_EQ(old.vertex_codes, 0);
+  EXPECT_THAT(
+      ModelConfig::Parse("width=16\nheads=2\nvertex_codes=-1\n"),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("vertex_codes")));
   EXPECT_THAT(ModelConfig::Parse("width=16\nheads=2\ndelta_skip=1\n"
                                  "linear_map=1\nidentity_rank=4\n"),
               StatusIs(absl::StatusCode::kInvalidArgument,
@@ -637,6 +645,105 @@ TEST_F(EngineTest, IdentityRankMapReachesEveryVertexThroughTheCache) {
   EXPECT_GT(moved, 1e-3);
   for (int f = 0; f < 3; ++f)
     EXPECT_LT((b[f] - b8[f]).cwiseAbs().maxCoeff(), 1e-4);
+}
+
+// The vertex table: a block-free network without the delta skip is
+// pointwise, so a code set on template vertex 5 moves the target at that
+// vertex only (same topology), and on another topology exactly at the target
+// vertices whose corresponding template triangle has vertex 5 as a corner.
+TEST_F(EngineTest, VertexCodesMoveTheirOwnVertexAndFollowTheCorrespondence) {
+  ModelConfig c = TinyConfig();
+  c.blocks = 0;
+  c.vertex_codes = 64;
+  ASSERT_OK_AND_ASSIGN(ModelFile m, UntrainedModel(c, rig_));
+  const std::string plain_path = TempPath("engine_codes0.nfdt");
+  ASSERT_OK(WriteModelFile(plain_path, m));
+  const int coded_vertex = 5;
+  for (WeightTensor& w : m.weights)
+    if (w.name == "vertex_table")
+      for (int k = 0; k < 16; ++k)
+        w.values[coded_vertex * 16 + k] = std::cos(1.0f + k);
+  const std::string path = TempPath("engine_codes.nfdt");
+  ASSERT_OK(WriteModelFile(path, m));
+  ASSERT_OK_AND_ASSIGN(auto plain, Engine::Load(plain_path, {}));
+  ASSERT_OK_AND_ASSIGN(auto coded, Engine::Load(path, {}));
+  const std::vector<Positions> frame{rig_.shapes[0].positions};
+  auto change = [&](const Mesh& target) {
+    auto a = plain->Transfer(*plain->RegisterTarget(target), frame);
+    auto b = coded->Transfer(*coded->RegisterTarget(target), frame);
+    EXPECT_TRUE(a.ok() && b.ok());
+    return Eigen::VectorXd(((*a)[0] - (*b)[0]).rowwise().norm());
+  };
+  const Eigen::VectorXd same = change(GridPatch(8, 14));
+  for (int v = 0; v < 64; ++v) {
+    if (v == coded_vertex)
+      EXPECT_GT(same(v), 1e-3);
+    else
+      EXPECT_LT(same(v), 1e-6) << "vertex " << v;
+  }
+  const Mesh other = GridPatch(13, 14);
+  ASSERT_OK_AND_ASSIGN(Correspondence corr,
+                       ComputeCorrespondence(rig_.neutral, other, {}));
+  const Eigen::VectorXd moved = change(other);
+  int touching = 0;
+  for (int v = 0; v < other.num_vertices(); ++v) {
+    double weight = 0;
+    for (int j = 0; j < 3; ++j)
+      if (corr.template_triangles(corr.triangle[v], j) == coded_vertex)
+        weight = corr.barycentric(v, j);
+    if (weight > 1e-3) {
+      ++touching;
+      EXPECT_GT(moved(v), 1e-5) << "vertex " << v;
+    } else if (weight == 0) {
+      EXPECT_LT(moved(v), 1e-6) << "vertex " << v;
+    }
+  }
+  std::printf(
+      "vertex code at template vertex 5: %.3g mm there; %d of %d "
+      "other-topology vertices read it\n",
+      same(coded_vertex), touching, other.num_vertices());
+  EXPECT_GT(touching, 0);
+  // A table that is not one row per template vertex is refused on load.
+  m.config.vertex_codes = 63;
+  for (WeightTensor& w : m.weights)
+    if (w.name == "vertex_table") {
+      w.shape[0] = 63;
+      w.values.resize(63 * 16);
+    }
+  ASSERT_OK(WriteModelFile(path, m));
+  EXPECT_THAT(Engine::Load(path, {}),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("vertex_codes 63 is not the template's "
+                                 "vertex count 64")));
+}
+
+TEST(LearnerTest, VertexCodesNeedEachTokensTemplateVertex) {
+  const Mesh tmpl = GridPatch(6);
+  LearnerOptions lo;
+  lo.config = TinyConfig();
+  lo.config.vertex_codes = 36;
+  lo.threads = 1;
+  ASSERT_OK_AND_ASSIGN(auto learner, Learner::Create(lo));
+  Batch b = MakeBatch(lo.config, tmpl, 2, 7);
+  EXPECT_THAT(learner->Step(b, 1e-3),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("template_vertex is empty")));
+  for (int s = 0; s < 2; ++s)
+    for (int v = 0; v < 36; ++v) b.template_vertex.push_back(v);
+  b.template_vertex[40] = 36;
+  EXPECT_THAT(learner->MeanErrorMm(b),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("template_vertex 36 is outside")));
+  b.template_vertex[40] = 4;
+  b.template_vertex.pop_back();
+  EXPECT_THAT(learner->Step(b, 1e-3),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("template_vertex has 71 entries")));
+  b.template_vertex.push_back(35);
+  ASSERT_OK_AND_ASSIGN(double before, learner->MeanErrorMm(b));
+  for (int i = 0; i < 30; ++i) ASSERT_OK(learner->Step(b, 3e-3).status());
+  ASSERT_OK_AND_ASSIGN(double after, learner->MeanErrorMm(b));
+  EXPECT_LT(after, before);
 }
 
 TEST_F(EngineTest, BadFramesAreClearErrors) {

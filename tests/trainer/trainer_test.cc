@@ -374,6 +374,59 @@ TEST(TrainerTest, MirrorAugmentationTeachesTheOtherSide) {
   EXPECT_THAT(Train(refused), StatusIs(absl::StatusCode::kInvalidArgument));
 }
 
+// Every vertex has its own gain, the same for every subject and unrelated to
+// its neighbours' (a lip line, an eyelid: detail at the scale of one vertex).
+// A network that sees only positions draws smooth fields; the vertex table
+// holds one code per template vertex, so with it the held-out subject's
+// error must fall well below what the same network reaches without.
+TEST(TrainerTest, VertexCodesLearnDetailOfOneVertex) {
+  const Mesh tmpl = GridPatch(6, 10);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  Eigen::VectorXd gain(tmpl.num_vertices());
+  for (int v = 0; v < gain.size(); ++v) gain(v) = 1 + 0.6 * u(rng);
+  const std::string data =
+      WriteDataset("vertex_codes", tmpl, 4, 2, [&](int s, ShardData* shard) {
+        shard->subject_neutral = GridPatch(6, 6 + 5 * s);
+        const Positions& s0 = shard->subject_neutral.positions;
+        for (int e = 0; e < 6; ++e) {
+          const double a = -5 + 2 * e;
+          const Positions d = Field(tmpl.positions, a);
+          shard->samples.push_back(
+              Expression(e, tmpl.positions + d,
+                         s0 + Positions(gain.asDiagonal() * Field(s0, a))));
+        }
+      });
+  auto train = [&](bool codes) {
+    TrainerOptions o = Learning(data, codes ? "codes.nfdt" : "no_codes.nfdt");
+    o.epochs = 40;
+    o.batch_size = 3;
+    o.vertex_codes = codes;
+    auto s = Train(o);
+    EXPECT_TRUE(s.ok()) << s.status();
+    return std::make_pair(*s, o.output_path);
+  };
+  auto [without, plain_path] = train(false);
+  auto [with, coded_path] = train(true);
+  std::printf(
+      "held-out error: %.3f mm untrained, %.3f mm without vertex "
+      "codes, %.3f mm with\n",
+      without.initial_validation_error_mm, without.final_validation_error_mm,
+      with.final_validation_error_mm);
+  EXPECT_LT(with.final_validation_error_mm,
+            0.7 * without.final_validation_error_mm);
+  ASSERT_OK_AND_ASSIGN(nn::ModelFile m, nn::ReadModelFile(coded_path));
+  EXPECT_EQ(m.config.vertex_codes, 36);
+  ASSERT_OK_AND_ASSIGN(auto engine, Engine::Load(coded_path, {}));
+  // A config naming another template's vertex count is refused up front.
+  TrainerOptions wrong = Learning(data, "wrong_codes.nfdt");
+  wrong.model.vertex_codes = 35;
+  EXPECT_THAT(Train(wrong),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("vertex_codes 35 is not the template's "
+                                 "vertex count 36")));
+}
+
 TEST(TrainerTest, ZeroEpochsWritesUntrainedModelAndErrorsAreClear) {
   const std::string data = MakeDataset("zero");
   TrainerOptions o = Tiny(data, "zero.nfdt");

@@ -78,6 +78,9 @@ int RunTrain(const std::vector<std::string>& args) {
   flags.Int("identity-rank", &o.model.identity_rank,
             "with --linear-map --identity-code: add to the map a part linear "
             "in a projected identity code of this many numbers (0: off)");
+  flags.Bool("vertex-codes", &o.vertex_codes,
+             "add a learned code per template vertex to the target tokens "
+             "(detail finer than the position bands draw)");
   flags.Double("displacement-scale", &o.model.displacement_scale_mm,
                "input/output displacement unit, mm");
   flags.Double("position-scale", &o.model.position_scale_mm,

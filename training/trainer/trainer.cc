@@ -237,6 +237,9 @@ void AddToBatch(const nn::ModelConfig& config, const PositionsF& t0,
                                   tf.data() + tf.size());
   batch->target_features.insert(batch->target_features.end(), gf.data(),
                                 gf.data() + gf.size());
+  if (config.vertex_codes > 0)
+    batch->template_vertex.insert(batch->template_vertex.end(),
+                                  vertices.begin(), vertices.end());
   const float inv = static_cast<float>(1.0 / config.displacement_scale_mm);
   for (int i = 0; i < n; ++i)
     for (int k = 0; k < 3; ++k)
@@ -444,6 +447,11 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
   }
   const PositionsF t0 = dataset_template.positions.cast<float>();
   const int nv = reader.template_vertices();
+  if (o.vertex_codes) o.model.vertex_codes = nv;
+  if (o.model.vertex_codes != 0 && o.model.vertex_codes != nv)
+    return absl::InvalidArgumentError(
+        absl::StrCat("model vertex_codes ", o.model.vertex_codes,
+                     " is not the template's vertex count ", nv));
   std::vector<int> mirror_map;
   if (o.mirror_fraction > 0) {
     absl::StatusOr<std::vector<int>> map =

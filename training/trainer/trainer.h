@@ -30,7 +30,10 @@ struct TrainerOptions {
   Rig template_rig;
 
   nn::ModelConfig model;  // center_mm is filled from the template
-  int epochs = 200;       // 0: writes the untrained (initialised) model
+  // Give the model a learned code per template vertex: sets
+  // model.vertex_codes to the template's vertex count (see ModelConfig).
+  bool vertex_codes = false;
+  int epochs = 200;  // 0: writes the untrained (initialised) model
   // Stop after this many epochs of the `epochs`-long schedule (0: run to the
   // end); the checkpoint then lets --resume finish the same schedule.
   int stop_after_epochs = 0;
