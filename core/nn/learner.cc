@@ -35,6 +35,9 @@ absl::Status LearnerOptions::Validate() const {
     return absl::InvalidArgumentError("learner: threads must be >= 0");
   if (weight_decay < 0)
     return absl::InvalidArgumentError("learner: weight_decay must be >= 0");
+  if (!(weight_average_decay >= 0 && weight_average_decay < 1))
+    return absl::InvalidArgumentError(
+        "learner: weight_average_decay must be in [0, 1)");
   return absl::OkStatus();
 }
 
@@ -48,6 +51,11 @@ class TorchLearner : public Learner {
         net_((torch::manual_seed(options.seed),
               ShapeTransformer(options.config))) {
     net_->to(device_);
+    if (options.weight_average_decay > 0) {
+      average_ = ShapeTransformer(options.config);
+      average_->to(device_);
+      CopyParameters(*net_, *average_, 0.0);
+    }
     optimizer_ = std::make_unique<torch::optim::Adam>(
         net_->parameters(),
         torch::optim::AdamOptions(1e-3).weight_decay(options.weight_decay));
@@ -65,11 +73,17 @@ class TorchLearner : public Learner {
       net_->train();
       auto [tmpl, tgt, truth] = ToTensors(batch);
       optimizer_->zero_grad();
-      torch::Tensor loss =
-          torch::mse_loss(net_->forward(tmpl, tgt, VertexCodes(batch)), truth);
+      torch::Tensor loss = torch::mse_loss(
+          net_->forward(tmpl, tgt, VertexCodes(net_, batch)), truth);
       loss.backward();
       optimizer_->step();
       loss_value = loss.item<double>();
+      if (average_) {
+        const double t = static_cast<double>(average_steps_++);
+        CopyParameters(
+            *net_, *average_,
+            std::min(options_.weight_average_decay, (1 + t) / (10 + t)));
+      }
     }));
     if (!std::isfinite(loss_value))
       return absl::InternalError("training diverged: the loss is not finite");
@@ -81,9 +95,11 @@ class TorchLearner : public Learner {
     double error = 0;
     NFDT_RETURN_IF_ERROR(CatchTorch("validation", [&] {
       torch::NoGradGuard no_grad;
-      net_->eval();
+      ShapeTransformer& net = average_ ? average_ : net_;
+      net->eval();
       auto [tmpl, tgt, truth] = ToTensors(batch);
-      torch::Tensor diff = net_->forward(tmpl, tgt, VertexCodes(batch)) - truth;
+      torch::Tensor diff =
+          net->forward(tmpl, tgt, VertexCodes(net, batch)) - truth;
       error = diff.norm(2, {-1}).mean().item<double>() *
               options_.config.displacement_scale_mm;
     }));
@@ -117,6 +133,45 @@ class TorchLearner : public Learner {
     });
   }
 
+  std::vector<WeightTensor> AveragedWeights() const override {
+    return ModuleWeights(average_ ? *average_ : *net_);
+  }
+
+  absl::StatusOr<std::string> AverageState() const override {
+    if (!average_) return std::string();
+    std::ostringstream out;
+    NFDT_RETURN_IF_ERROR(CatchTorch("saving the weight average", [&] {
+      torch::serialize::OutputArchive archive;
+      average_->save(archive);
+      archive.write("average_steps",
+                    torch::tensor(static_cast<int64_t>(average_steps_)));
+      archive.save_to(out);
+    }));
+    return out.str();
+  }
+
+  absl::Status SetAverageState(const std::string& state) override {
+    if (!average_) {
+      if (state.empty()) return absl::OkStatus();
+      return absl::FailedPreconditionError(
+          "weight average: the state holds an average, this learner keeps "
+          "none (weight_average_decay 0)");
+    }
+    if (state.empty())
+      return absl::FailedPreconditionError(
+          "weight average: no averaged weights in the state (written "
+          "without weight averaging?)");
+    return CatchTorch("loading the weight average", [&] {
+      std::istringstream in(state);
+      torch::serialize::InputArchive archive;
+      archive.load_from(in, device_);
+      average_->load(archive);
+      torch::Tensor steps;
+      archive.read("average_steps", steps);
+      average_steps_ = steps.item<int64_t>();
+    });
+  }
+
   int64_t num_parameters() const override {
     int64_t n = 0;
     for (const auto& p : net_->parameters()) n += p.numel();
@@ -140,15 +195,24 @@ class TorchLearner : public Learner {
     return absl::OkStatus();
   }
 
+  // average <- decay * average + (1 - decay) * live, parameter by parameter.
+  static void CopyParameters(ShapeTransformerImpl& live,
+                             ShapeTransformerImpl& average, double decay) {
+    torch::NoGradGuard no_grad;
+    auto from = live.parameters(), to = average.parameters();
+    for (size_t i = 0; i < from.size(); ++i)
+      to[i].mul_(decay).add_(from[i], 1 - decay);
+  }
+
   // [B, N, D] vertex codes of the batch's tokens (undefined without them).
-  torch::Tensor VertexCodes(const Batch& b) {
+  torch::Tensor VertexCodes(ShapeTransformer& net, const Batch& b) {
     if (options_.config.vertex_codes == 0) return {};
     torch::Tensor index =
         torch::from_blob(const_cast<int64_t*>(b.template_vertex.data()),
                          {b.samples, b.vertices, 1}, torch::kInt64)
             .to(device_);
-    return net_->VertexCodes(index, torch::ones({b.samples, b.vertices, 1},
-                                                torch::TensorOptions(device_)));
+    return net->VertexCodes(index, torch::ones({b.samples, b.vertices, 1},
+                                               torch::TensorOptions(device_)));
   }
 
   std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> ToTensors(
@@ -168,6 +232,8 @@ class TorchLearner : public Learner {
   LearnerOptions options_;
   torch::Device device_;
   ShapeTransformer net_;
+  ShapeTransformer average_{nullptr};  // weight_average_decay > 0 only
+  int64_t average_steps_ = 0;
   std::unique_ptr<torch::optim::Adam> optimizer_;
 };
 

@@ -39,6 +39,15 @@ struct LearnerOptions {
   int threads = 0;             // CPU intra-op threads (0: LibTorch's default)
   uint64_t seed = 1;           // weight initialisation
   double weight_decay = 0;     // Adam's L2 penalty
+  // > 0: an exponential moving average of the weights after every step
+  // (Polyak averaging), with this decay per step (0.999: about the last 1000
+  // steps; the first steps' decay is capped at (1 + t) / (10 + t) so the
+  // average does not remember the initialisation). MeanErrorMm evaluates the
+  // averaged network and AveragedWeights() returns it: what a model file
+  // should hold. SGD with small batches leaves the last weights noisy (the
+  // held-out error moves a few per cent from one epoch to the next at the
+  // schedule's end); their average is not. 0: off.
+  double weight_average_decay = 0;
 
   absl::Status Validate() const;
 };
@@ -66,6 +75,12 @@ class Learner {
   // Adam's moments, serialised (for checkpoints).
   virtual absl::StatusOr<std::string> OptimizerState() const = 0;
   virtual absl::Status SetOptimizerState(const std::string& state) = 0;
+  // The averaged weights (LearnerOptions::weight_average_decay; the live
+  // weights when averaging is off), and the average with its step count
+  // serialised for checkpoints (empty when off).
+  virtual std::vector<WeightTensor> AveragedWeights() const = 0;
+  virtual absl::StatusOr<std::string> AverageState() const = 0;
+  virtual absl::Status SetAverageState(const std::string& state) = 0;
 
   virtual int64_t num_parameters() const = 0;
   virtual const ModelConfig& config() const = 0;

@@ -483,6 +483,56 @@ TEST(LearnerTest, IdentityRankAddsAMapLinearInTheIdentityCode) {
   EXPECT_GT(as_delta, 0.3);
 }
 
+// The weight average after each step: average = d * average + (1 - d) *
+// live with d = min(decay, (1 + t) / (10 + t)) at step t, starting from the
+// initial weights; validation measures the average.
+TEST(LearnerTest, WeightAverageFollowsTheLiveWeights) {
+  const Mesh tmpl = GridPatch(6);
+  LearnerOptions lo;
+  lo.config = TinyConfig();
+  lo.threads = 1;
+  lo.weight_average_decay = 0.5;
+  ASSERT_OK_AND_ASSIGN(auto learner, Learner::Create(lo));
+  const Batch b = MakeBatch(lo.config, tmpl, 3, 4);
+  std::vector<float> average = learner->AveragedWeights()[0].values;
+  EXPECT_EQ(average, learner->Weights()[0].values);
+  for (int t = 0; t < 4; ++t) {
+    ASSERT_OK(learner->Step(b, 1e-2).status());
+    const double d = std::min(0.5, (1.0 + t) / (10.0 + t));
+    const std::vector<float> live = learner->Weights()[0].values;
+    for (size_t i = 0; i < average.size(); ++i)
+      average[i] = static_cast<float>(d * average[i] + (1 - d) * live[i]);
+  }
+  const std::vector<float> got = learner->AveragedWeights()[0].values;
+  ASSERT_EQ(got.size(), average.size());
+  double worst = 0;
+  for (size_t i = 0; i < got.size(); ++i)
+    worst = std::max(worst, std::abs(static_cast<double>(got[i] - average[i])));
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_NE(got, learner->Weights()[0].values);
+  // The validation error is the averaged network's: a learner given the
+  // average as its live weights, averaging off, measures the same.
+  LearnerOptions plain = lo;
+  plain.weight_average_decay = 0;
+  ASSERT_OK_AND_ASSIGN(auto copy, Learner::Create(plain));
+  ASSERT_OK(copy->SetWeights(learner->AveragedWeights()));
+  ASSERT_OK_AND_ASSIGN(double averaged, learner->MeanErrorMm(b));
+  ASSERT_OK_AND_ASSIGN(double copied, copy->MeanErrorMm(b));
+  EXPECT_NEAR(averaged, copied, 1e-6);
+  // Its state round-trips through a checkpoint string.
+  ASSERT_OK_AND_ASSIGN(std::string state, learner->AverageState());
+  ASSERT_OK_AND_ASSIGN(auto other, Learner::Create(lo));
+  ASSERT_OK(other->SetAverageState(state));
+  EXPECT_EQ(other->AveragedWeights()[0].values, got);
+  EXPECT_THAT(copy->SetAverageState(state),
+              StatusIs(absl::StatusCode::kFailedPrecondition));
+  LearnerOptions bad = lo;
+  bad.weight_average_decay = 1;
+  EXPECT_THAT(Learner::Create(bad),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("weight_average_decay")));
+}
+
 TEST(LearnerTest, OptimizerStateRoundTrip) {
   LearnerOptions lo;
   lo.config = TinyConfig();

@@ -187,6 +187,40 @@ TEST(TrainerTest, DeterministicForASeedAndResumeMatchesUninterrupted) {
   EXPECT_NE(nn::WeightsId(ma.weights), nn::WeightsId(md.weights));
 }
 
+// With a moving average of the weights the model file holds the average (not
+// the last weights), the checkpoint carries it, and a resumed run writes the
+// uninterrupted run's model.
+TEST(TrainerTest, WeightAverageIsTheModelAndResumes) {
+  const std::string data = MakeDataset("average");
+  TrainerOptions last = Tiny(data, "avg_last.nfdt");
+  TrainerOptions a = Tiny(data, "avg_a.nfdt");
+  a.weight_average_decay = 0.9;
+  TrainerOptions c = Tiny(data, "avg_c.nfdt");
+  c.weight_average_decay = 0.9;
+  c.stop_after_epochs = 3;
+  ASSERT_OK(Train(last).status());
+  ASSERT_OK(Train(a).status());
+  ASSERT_OK(Train(c).status());
+  c.stop_after_epochs = 0;
+  c.resume = true;
+  ASSERT_OK(Train(c).status());
+  ASSERT_OK_AND_ASSIGN(nn::ModelFile ml, nn::ReadModelFile(last.output_path));
+  ASSERT_OK_AND_ASSIGN(nn::ModelFile ma, nn::ReadModelFile(a.output_path));
+  ASSERT_OK_AND_ASSIGN(nn::ModelFile mc, nn::ReadModelFile(c.output_path));
+  EXPECT_NE(nn::WeightsId(ml.weights), nn::WeightsId(ma.weights));
+  EXPECT_EQ(nn::WeightsId(ma.weights), nn::WeightsId(mc.weights));
+  // A checkpoint without an average cannot resume a run that keeps one.
+  TrainerOptions e = Tiny(data, "avg_e.nfdt");
+  e.stop_after_epochs = 2;
+  ASSERT_OK(Train(e).status());
+  e.stop_after_epochs = 0;
+  e.resume = true;
+  e.weight_average_decay = 0.9;
+  auto changed = Train(e);
+  EXPECT_THAT(changed, StatusIs(absl::StatusCode::kFailedPrecondition,
+                                HasSubstr("weight_average_decay")));
+}
+
 // A database whose people performed one prompt list, where datagen's T*
 // keeps each person's own gain (the part of their motion the template's
 // blendshapes can imitate): 6 train subjects and a held-out one, prompts

@@ -49,6 +49,10 @@ int RunTrain(const std::vector<std::string>& args) {
                "cosine decay floor, as a fraction of --lr");
   flags.Int("warmup", &o.warmup_steps, "linear warm-up steps");
   flags.Double("weight-decay", &o.weight_decay, "Adam L2 penalty");
+  flags.Double("weight-average", &o.weight_average_decay,
+               "keep a moving average of the weights with this decay per "
+               "step (0.999: about the last 1000 steps) and write it as the "
+               "model (0: the last weights)");
   flags.Int("seed", &seed, "random seed (initialisation, sampling)");
   flags.String("device", &o.device, "cpu, cuda or cuda:N");
   flags.Int("threads", &o.threads, "CPU threads (0: all)");

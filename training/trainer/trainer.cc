@@ -291,21 +291,27 @@ std::string HistoryCsv(const std::vector<EpochRecord>& history) {
 // resumed run is the uninterrupted one. Device and threads may change.
 std::vector<std::pair<std::string, std::string>> ScheduleOptions(
     const TrainerOptions& o) {
-  return {{"epochs", absl::StrCat(o.epochs)},
-          {"samples_per_epoch", absl::StrCat(o.samples_per_epoch)},
-          {"batch_size", absl::StrCat(o.batch_size)},
-          {"vertex_subset", absl::StrCat(o.vertex_subset)},
-          {"consensus_fraction", absl::StrCat(o.consensus_fraction)},
-          {"consensus_min_subjects", absl::StrCat(o.consensus_min_subjects)},
-          {"mirror_fraction", absl::StrCat(o.mirror_fraction)},
-          {"learning_rate", absl::StrCat(o.learning_rate)},
-          {"final_learning_rate_fraction",
-           absl::StrCat(o.final_learning_rate_fraction)},
-          {"warmup_steps", absl::StrCat(o.warmup_steps)},
-          {"weight_decay", absl::StrCat(o.weight_decay)},
-          {"seed", absl::StrCat(o.seed)},
-          {"validation_samples", absl::StrCat(o.validation_samples)},
-          {"validation_vertices", absl::StrCat(o.validation_vertices)}};
+  std::vector<std::pair<std::string, std::string>> options = {
+      {"epochs", absl::StrCat(o.epochs)},
+      {"samples_per_epoch", absl::StrCat(o.samples_per_epoch)},
+      {"batch_size", absl::StrCat(o.batch_size)},
+      {"vertex_subset", absl::StrCat(o.vertex_subset)},
+      {"consensus_fraction", absl::StrCat(o.consensus_fraction)},
+      {"consensus_min_subjects", absl::StrCat(o.consensus_min_subjects)},
+      {"mirror_fraction", absl::StrCat(o.mirror_fraction)},
+      {"learning_rate", absl::StrCat(o.learning_rate)},
+      {"final_learning_rate_fraction",
+       absl::StrCat(o.final_learning_rate_fraction)},
+      {"warmup_steps", absl::StrCat(o.warmup_steps)},
+      {"weight_decay", absl::StrCat(o.weight_decay)},
+      {"seed", absl::StrCat(o.seed)},
+      {"validation_samples", absl::StrCat(o.validation_samples)},
+      {"validation_vertices", absl::StrCat(o.validation_vertices)}};
+  // Only when on, so checkpoints written before the option resume.
+  if (o.weight_average_decay > 0)
+    options.push_back(
+        {"weight_average_decay", absl::StrCat(o.weight_average_decay)});
+  return options;
 }
 
 std::string ScheduleText(const TrainerOptions& o) {
@@ -475,6 +481,7 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
   lo.threads = o.threads;
   lo.seed = o.seed;
   lo.weight_decay = o.weight_decay;
+  lo.weight_average_decay = o.weight_average_decay;
   NFDT_ASSIGN_OR_RETURN(std::unique_ptr<nn::Learner> learner,
                         nn::Learner::Create(lo));
   summary.parameters = learner->num_parameters();
@@ -508,6 +515,10 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
         CheckResumeSchedule(checkpoint, ck.extra["schedule"], o));
     NFDT_RETURN_IF_ERROR(learner->SetWeights(ck.weights));
     NFDT_RETURN_IF_ERROR(learner->SetOptimizerState(ck.extra["optimizer"]));
+    absl::Status average = learner->SetAverageState(ck.extra["average"]);
+    if (!average.ok())
+      return absl::FailedPreconditionError(
+          absl::StrCat(checkpoint, ": ", average.message()));
     if (!absl::SimpleAtoi(ck.extra["step"], &step))
       return absl::DataLossError(absl::StrCat(checkpoint, ": bad step entry"));
     start_epoch = ck.provenance.epochs;
@@ -640,6 +651,9 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
     model.weights = learner->Weights();
     model.extra.clear();
     NFDT_ASSIGN_OR_RETURN(model.extra["optimizer"], learner->OptimizerState());
+    if (o.weight_average_decay > 0) {
+      NFDT_ASSIGN_OR_RETURN(model.extra["average"], learner->AverageState());
+    }
     model.extra["step"] = absl::StrCat(step);
     model.extra["history"] = HistoryCsv(history);
     model.extra["schedule"] = ScheduleText(o);
@@ -649,7 +663,7 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
 
   model.provenance.epochs = std::max(start_epoch, last_epoch);
   model.provenance.validation_error_mm = history.back().validation_error_mm;
-  model.weights = learner->Weights();
+  model.weights = learner->AveragedWeights();
   model.extra.clear();
   NFDT_RETURN_IF_ERROR(nn::WriteModelFile(o.output_path, model));
   NFDT_RETURN_IF_ERROR(WriteLogAndPlot(o, history));

@@ -65,6 +65,10 @@ struct TrainerOptions {
   double final_learning_rate_fraction = 0.05;  // cosine decay to lr * this
   int warmup_steps = 100;
   double weight_decay = 0;
+  // > 0: the model file holds an exponential moving average of the weights
+  // with this decay per step, and validation measures it
+  // (nn::LearnerOptions::weight_average_decay). 0: the last weights.
+  double weight_average_decay = 0;
   uint64_t seed = 1;
   std::string device = "cpu";
   int threads = 0;  // CPU threads (0: all)
