@@ -34,11 +34,15 @@ mkdir -p "$WORK" "$ROOT/models"
 # people) as the template side, so the network learns a
 # person's own way of moving from their neutral instead of reading it from T*
 # (a 15-epoch probe on 200 people: 0.95x / 0.90x delta on the eval set's
-# static / sequence rows, against 1.03x / 1.01x without).
+# static / sequence rows, against 1.03x / 1.01x without). Since session 11
+# also a learned code per template vertex, a 48-number identity part of the
+# per-vertex map and a moving average of the weights as the model (two
+# seeds: 1-3% lower eval error than without; models/README.md).
 "$NFDT" train --dataset "$WORK/dataset" --template-rig "$WORK/world/template/rig" \
   --out "$ROOT/models/default.nfdt" --checkpoint "$WORK/default.ckpt" --resume \
   --log "$ROOT/models/default.csv" --plot "$ROOT/models/default.png" \
   --width 64 --blocks 3 --heads 4 --mlp-ratio 2 --attention induced --inducing 64 --delta-skip --correction-gate 0.3 --position-bands 6 --linear-map --identity-code \
+  --vertex-codes --identity-rank 48 --weight-average 0.999 \
   --vertex-subset 384 --batch 8 --epochs 120 --samples-per-epoch 1024 \
   --consensus-fraction 0.5 \
   --lr 1e-3 --final-lr 0.05 --warmup 100 --validation-samples 48 \
