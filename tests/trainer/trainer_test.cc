@@ -140,18 +140,25 @@ TEST(TrainerTest, FitsWritesModelLogAndPlotAndImprovesHeldOut) {
   EXPECT_EQ(engine->info().template_vertices, 36);
 }
 
+// Runs `o` for its first `epochs` epochs (a job killed there) and leaves it
+// set to resume from its checkpoint.
+absl::StatusOr<TrainerSummary> Interrupt(TrainerOptions* o, int epochs) {
+  o->stop_after_epochs = epochs;
+  absl::StatusOr<TrainerSummary> s = Train(*o);
+  o->stop_after_epochs = 0;
+  o->resume = true;
+  return s;
+}
+
 TEST(TrainerTest, DeterministicForASeedAndResumeMatchesUninterrupted) {
   const std::string data = MakeDataset("determinism");
   TrainerOptions a = Tiny(data, "det_a.nfdt");
   TrainerOptions b = Tiny(data, "det_b.nfdt");
   TrainerOptions c = Tiny(data, "det_c.nfdt");
-  c.stop_after_epochs = 3;
   ASSERT_OK(Train(a).status());
   ASSERT_OK(Train(b).status());
-  ASSERT_OK_AND_ASSIGN(TrainerSummary half, Train(c));
+  ASSERT_OK_AND_ASSIGN(TrainerSummary half, Interrupt(&c, 3));
   EXPECT_EQ(half.epochs_run, 3);
-  c.stop_after_epochs = 0;
-  c.resume = true;
   ASSERT_OK_AND_ASSIGN(TrainerSummary rest, Train(c));
   EXPECT_EQ(rest.epochs_run, 3);
   EXPECT_EQ(rest.epochs_total, 6);
@@ -163,10 +170,7 @@ TEST(TrainerTest, DeterministicForASeedAndResumeMatchesUninterrupted) {
   // Resuming with another schedule would not be the uninterrupted run: the
   // checkpoint refuses it and names what differs.
   TrainerOptions e = Tiny(data, "det_e.nfdt");
-  e.stop_after_epochs = 2;
-  ASSERT_OK(Train(e).status());
-  e.stop_after_epochs = 0;
-  e.resume = true;
+  ASSERT_OK(Interrupt(&e, 2).status());
   e.learning_rate *= 2;
   e.epochs += 1;
   auto changed = Train(e);
@@ -197,12 +201,9 @@ TEST(TrainerTest, WeightAverageIsTheModelAndResumes) {
   a.weight_average_decay = 0.9;
   TrainerOptions c = Tiny(data, "avg_c.nfdt");
   c.weight_average_decay = 0.9;
-  c.stop_after_epochs = 3;
   ASSERT_OK(Train(last).status());
   ASSERT_OK(Train(a).status());
-  ASSERT_OK(Train(c).status());
-  c.stop_after_epochs = 0;
-  c.resume = true;
+  ASSERT_OK(Interrupt(&c, 3).status());
   ASSERT_OK(Train(c).status());
   ASSERT_OK_AND_ASSIGN(nn::ModelFile ml, nn::ReadModelFile(last.output_path));
   ASSERT_OK_AND_ASSIGN(nn::ModelFile ma, nn::ReadModelFile(a.output_path));
@@ -211,10 +212,7 @@ TEST(TrainerTest, WeightAverageIsTheModelAndResumes) {
   EXPECT_EQ(nn::WeightsId(ma.weights), nn::WeightsId(mc.weights));
   // A checkpoint without an average cannot resume a run that keeps one.
   TrainerOptions e = Tiny(data, "avg_e.nfdt");
-  e.stop_after_epochs = 2;
-  ASSERT_OK(Train(e).status());
-  e.stop_after_epochs = 0;
-  e.resume = true;
+  ASSERT_OK(Interrupt(&e, 2).status());
   e.weight_average_decay = 0.9;
   auto changed = Train(e);
   EXPECT_THAT(changed, StatusIs(absl::StatusCode::kFailedPrecondition,
