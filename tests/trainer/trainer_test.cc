@@ -150,6 +150,13 @@ absl::StatusOr<TrainerSummary> Interrupt(TrainerOptions* o, int epochs) {
   return s;
 }
 
+// The weights id of the model file `o` wrote ("" when it cannot be read).
+std::string WrittenWeightsId(const TrainerOptions& o) {
+  absl::StatusOr<nn::ModelFile> m = nn::ReadModelFile(o.output_path);
+  EXPECT_TRUE(m.ok()) << m.status();
+  return m.ok() ? nn::WeightsId(m->weights) : "";
+}
+
 TEST(TrainerTest, DeterministicForASeedAndResumeMatchesUninterrupted) {
   const std::string data = MakeDataset("determinism");
   TrainerOptions a = Tiny(data, "det_a.nfdt");
@@ -162,11 +169,8 @@ TEST(TrainerTest, DeterministicForASeedAndResumeMatchesUninterrupted) {
   ASSERT_OK_AND_ASSIGN(TrainerSummary rest, Train(c));
   EXPECT_EQ(rest.epochs_run, 3);
   EXPECT_EQ(rest.epochs_total, 6);
-  ASSERT_OK_AND_ASSIGN(nn::ModelFile ma, nn::ReadModelFile(a.output_path));
-  ASSERT_OK_AND_ASSIGN(nn::ModelFile mb, nn::ReadModelFile(b.output_path));
-  ASSERT_OK_AND_ASSIGN(nn::ModelFile mc, nn::ReadModelFile(c.output_path));
-  EXPECT_EQ(nn::WeightsId(ma.weights), nn::WeightsId(mb.weights));
-  EXPECT_EQ(nn::WeightsId(ma.weights), nn::WeightsId(mc.weights));
+  EXPECT_EQ(WrittenWeightsId(a), WrittenWeightsId(b));
+  EXPECT_EQ(WrittenWeightsId(a), WrittenWeightsId(c));
   // Resuming with another schedule would not be the uninterrupted run: the
   // checkpoint refuses it and names what differs.
   TrainerOptions e = Tiny(data, "det_e.nfdt");
@@ -187,8 +191,7 @@ TEST(TrainerTest, DeterministicForASeedAndResumeMatchesUninterrupted) {
   TrainerOptions d = Tiny(data, "det_d.nfdt");
   d.seed = 6;
   ASSERT_OK(Train(d).status());
-  ASSERT_OK_AND_ASSIGN(nn::ModelFile md, nn::ReadModelFile(d.output_path));
-  EXPECT_NE(nn::WeightsId(ma.weights), nn::WeightsId(md.weights));
+  EXPECT_NE(WrittenWeightsId(a), WrittenWeightsId(d));
 }
 
 // With a moving average of the weights the model file holds the average (not
@@ -205,11 +208,8 @@ TEST(TrainerTest, WeightAverageIsTheModelAndResumes) {
   ASSERT_OK(Train(a).status());
   ASSERT_OK(Interrupt(&c, 3).status());
   ASSERT_OK(Train(c).status());
-  ASSERT_OK_AND_ASSIGN(nn::ModelFile ml, nn::ReadModelFile(last.output_path));
-  ASSERT_OK_AND_ASSIGN(nn::ModelFile ma, nn::ReadModelFile(a.output_path));
-  ASSERT_OK_AND_ASSIGN(nn::ModelFile mc, nn::ReadModelFile(c.output_path));
-  EXPECT_NE(nn::WeightsId(ml.weights), nn::WeightsId(ma.weights));
-  EXPECT_EQ(nn::WeightsId(ma.weights), nn::WeightsId(mc.weights));
+  EXPECT_NE(WrittenWeightsId(last), WrittenWeightsId(a));
+  EXPECT_EQ(WrittenWeightsId(a), WrittenWeightsId(c));
   // A checkpoint without an average cannot resume a run that keeps one.
   TrainerOptions e = Tiny(data, "avg_e.nfdt");
   ASSERT_OK(Interrupt(&e, 2).status());
