@@ -68,8 +68,9 @@ class Learner {
   // Mean per-vertex Euclidean error of the prediction, millimetres (no step).
   virtual absl::StatusOr<double> MeanErrorMm(const Batch& batch) = 0;
 
-  // Parameters by name (for the model file) and back; SetWeights refuses a
-  // missing, unknown or mis-shaped tensor, naming it.
+  // The live parameters by name (checkpoints; the model file takes
+  // AveragedWeights()) and back; SetWeights refuses a missing, unknown or
+  // mis-shaped tensor, naming it.
   virtual std::vector<WeightTensor> Weights() const = 0;
   virtual absl::Status SetWeights(const std::vector<WeightTensor>& weights) = 0;
   // Adam's moments, serialised (for checkpoints).
