@@ -12,6 +12,7 @@
 
 #include "absl/status/status.h"
 #include "core/base/flags.h"
+#include "core/base/parallel.h"
 #include "core/base/progress.h"
 #include "training/tool/command.h"
 
@@ -39,6 +40,21 @@ inline int Fail(const absl::Status& s) {
                  std::string(s.message()).rfind("--", 0) == 0
              ? kExitUsage
              : kExitFailure;
+}
+
+// The --threads flag of the commands that run the methods (eval, render):
+// the process's thread budget (core/base/parallel.h), so a job beside a
+// training on a shared machine takes only its share. 0: all cores.
+inline void AddThreadsFlag(FlagSet& flags, int* threads) {
+  flags.Int("threads", threads,
+            "CPU threads for every method (0: all cores); keeps a job "
+            "beside a training from slowing both");
+}
+inline absl::Status ApplyThreadsFlag(int threads) {
+  if (threads < 0 || threads > 1024)
+    return absl::InvalidArgumentError("--threads: must be in [0, 1024]");
+  SetThreadBudget(threads);
+  return absl::OkStatus();
 }
 
 // A progress callback for stderr. On a terminal it rewrites one line; in a

@@ -8,7 +8,6 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/base/files.h"
-#include "core/base/parallel.h"
 #include "core/io/mesh_io.h"
 #include "core/nn/engine.h"
 #include "training/evaluation/evaluation.h"
@@ -138,14 +137,9 @@ int RunEval(const std::vector<std::string>& args) {
   flags.Int("subjects", &subjects,
             "only the first N held-out subjects' cases (-1: all; the "
             "creature is always kept)");
-  flags.Int("threads", &threads,
-            "CPU threads for every method (0: all cores); keeps an eval "
-            "beside a training from slowing both");
+  AddThreadsFlag(flags, &threads);
   if (int rc = ParseOrExit(flags, args); rc >= 0) return rc;
-  if (threads < 0 || threads > 1024) {
-    return Fail(absl::InvalidArgumentError("--threads: must be in [0, 1024]"));
-  }
-  SetThreadBudget(threads);
+  if (absl::Status s = ApplyThreadsFlag(threads); !s.ok()) return Fail(s);
   if (!target_database.empty() && dataset.empty()) {
     return Fail(absl::InvalidArgumentError(
         "--target-database goes with --dataset (it holds the truth for the "

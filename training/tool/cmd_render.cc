@@ -65,7 +65,7 @@ int RunRender(const std::vector<std::string>& args) {
       world = "world", case_name, template_path, template_frames,
       target_neutral, ground_truth, frames_text, method = "all", out,
       model = "models/default.nfdt", device = "cpu", shading = "gouraud";
-  int width = 400, height = 480;
+  int width = 400, height = 480, threads = 0;
   double max_error_mm = 10;
   flags.String("mesh", &mesh_path,
                "render this one mesh, shaded, to --out (a .png)");
@@ -86,7 +86,9 @@ int RunRender(const std::vector<std::string>& args) {
   flags.Int("width", &width, "panel width in pixels");
   flags.Int("height", &height, "panel height in pixels");
   flags.Double("max-error-mm", &max_error_mm, "top of the heat-map scale");
+  AddThreadsFlag(flags, &threads);
   if (int rc = ParseOrExit(flags, args); rc >= 0) return rc;
+  if (absl::Status s = ApplyThreadsFlag(threads); !s.ok()) return Fail(s);
 
   RenderOptions render;
   render.width = width;
