@@ -99,8 +99,8 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
 // measures 0.69x (static) and 0.76x (sequences) delta transfer's
 // mean error there (models/README.md: trained with prompt consensus, it no
 // longer passes a person's own T* through); this pools the first 6
-// (measured 0.734; the session-9 model 0.732, the session-8 model 0.837). A model whose correction does
-// nothing gives delta transfer exactly (1.0).
+// (measured 0.734; the session-9 model 0.732, the session-8 model 0.837). A
+// model whose correction does nothing gives delta transfer exactly (1.0).
 constexpr double kMaxPairsRatioToDelta = 0.85;
 constexpr int kPairsSubjects = 6;
 
