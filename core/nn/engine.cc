@@ -3,6 +3,7 @@
 #include <cmath>
 #include <list>
 #include <mutex>
+#include <numeric>
 #include <unordered_map>
 
 #include "absl/strings/str_cat.h"
@@ -266,15 +267,15 @@ class TorchEngine : public Engine {
     const int64_t k = target.same_topology ? 1 : 3;
     std::vector<int64_t> corners(static_cast<size_t>(n * k));
     std::vector<float> weights(static_cast<size_t>(n * k), 1.0f);
-    for (int64_t i = 0; i < n; ++i) {
-      if (target.same_topology) {
-        corners[i] = i;
-        continue;
-      }
+    if (target.same_topology) {
+      std::iota(corners.begin(), corners.end(), int64_t{0});
+    } else {
       const Correspondence& c = target.at_tokens;
-      for (int j = 0; j < 3; ++j) {
-        corners[i * 3 + j] = c.template_triangles(c.triangle[i], j);
-        weights[i * 3 + j] = static_cast<float>(c.barycentric(i, j));
+      for (int64_t i = 0; i < n; ++i) {
+        for (int j = 0; j < 3; ++j) {
+          corners[i * 3 + j] = c.template_triangles(c.triangle[i], j);
+          weights[i * 3 + j] = static_cast<float>(c.barycentric(i, j));
+        }
       }
     }
     torch::Tensor ct =
@@ -352,15 +353,15 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Load(
   NFDT_ASSIGN_OR_RETURN(torch::Device device, nn::ParseDevice(options.device));
   nn::SetTorchThreads(options.threads);
   KeepFreedMemoryInProcess();
-  nn::ShapeTransformer net{nullptr};
-  NFDT_RETURN_IF_ERROR(nn::CatchTorch(
-      model_path, [&] { net = nn::ShapeTransformer(model.config); }));
   if (model.config.vertex_codes != 0 &&
       model.config.vertex_codes != model.template_rig.neutral.num_vertices())
     return absl::InvalidArgumentError(absl::StrCat(
         model_path, ": config vertex_codes ", model.config.vertex_codes,
         " is not the template's vertex count ",
         model.template_rig.neutral.num_vertices()));
+  nn::ShapeTransformer net{nullptr};
+  NFDT_RETURN_IF_ERROR(nn::CatchTorch(
+      model_path, [&] { net = nn::ShapeTransformer(model.config); }));
   absl::Status weights = nn::SetModuleWeights(*net, model.weights);
   if (!weights.ok())
     return absl::InvalidArgumentError(

@@ -54,7 +54,7 @@ class TorchLearner : public Learner {
     if (options.weight_average_decay > 0) {
       average_ = ShapeTransformer(options.config);
       average_->to(device_);
-      CopyParameters(*net_, *average_, 0.0);
+      AverageInto(*net_, *average_, 0.0);
     }
     optimizer_ = std::make_unique<torch::optim::Adam>(
         net_->parameters(),
@@ -80,7 +80,7 @@ class TorchLearner : public Learner {
       loss_value = loss.item<double>();
       if (average_) {
         const double t = static_cast<double>(average_steps_++);
-        CopyParameters(
+        AverageInto(
             *net_, *average_,
             std::min(options_.weight_average_decay, (1 + t) / (10 + t)));
       }
@@ -195,9 +195,10 @@ class TorchLearner : public Learner {
     return absl::OkStatus();
   }
 
-  // average <- decay * average + (1 - decay) * live, parameter by parameter.
-  static void CopyParameters(ShapeTransformerImpl& live,
-                             ShapeTransformerImpl& average, double decay) {
+  // average <- decay * average + (1 - decay) * live, parameter by parameter
+  // (decay 0 copies).
+  static void AverageInto(ShapeTransformerImpl& live,
+                          ShapeTransformerImpl& average, double decay) {
     torch::NoGradGuard no_grad;
     auto from = live.parameters(), to = average.parameters();
     for (size_t i = 0; i < from.size(); ++i)
