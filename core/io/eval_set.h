@@ -8,6 +8,8 @@
 //   DB/<subject>/sequences/<name>.pc2        animated sequences (point caches)
 //   DB/<subject>/split                       optional: one word, "train" or
 //   "heldout"
+//   DB/prompts.json                          optional: the capture session's
+//   prompt sheet (core/io/prompt_sheet.h), for `nfdt train --prompt-sheet`
 //
 // Evaluation set (nfdt eval input): EVAL/manifest.json lists cases; each case
 // is

@@ -151,16 +151,15 @@ World::World(const WorldOptions& options) : options_(options) {
       options.heldout < 0 ? options.subjects / 6 : options.heldout;
   // The database's prompt list (WorldOptions::shared_prompts), from a stream
   // of its own: the subjects' draws below are the same with or without it.
-  std::vector<Activations> prompts;
   Rng prompt_rng = Rng::Stream(seed, 102);
   for (int e = 0; options.shared_prompts && e < options.expressions; ++e) {
+    Activations prompt = Activations::Zero(NumActionUnits());
     if (options.unit_prompts && e < NumActionUnits()) {
-      Activations unit = Activations::Zero(NumActionUnits());
-      unit(e) = 1;
-      prompts.push_back(unit);
+      prompt(e) = 1;
     } else {
-      prompts.push_back(RandomCombination(prompt_rng.Next()));
+      prompt = RandomCombination(prompt_rng.Next());
     }
+    prompts_.push_back({Numbered("expr_", e, 2), prompt});
   }
   // Training and held-out subjects draw from separate streams, so a world
   // with more training subjects (the default model's recipe) has the same
@@ -177,9 +176,9 @@ World::World(const WorldOptions& options) : options_(options) {
     for (int e = 0; e < options.expressions; ++e) {
       const uint64_t draw = srng.Next();
       subject.expressions.push_back(
-          {Numbered("expr_", e, 2), options.shared_prompts
-                                        ? PerformPrompt(prompts[e], draw)
-                                        : RandomCombination(draw)});
+          {Numbered("expr_", e, 2),
+           options.shared_prompts ? PerformPrompt(prompts_[e].activations, draw)
+                                  : RandomCombination(draw)});
       RigidMotion m;
       if (options.head_motion) {
         const double deg = kPi / 180;

@@ -116,6 +116,11 @@ class World {
   Rig TemplateRig() const;
 
   const std::vector<Subject>& subjects() const { return subjects_; }
+  // The capture session's prompt sheet (WorldOptions::shared_prompts): what
+  // every subject was asked to perform, as nominal activations, named as the
+  // database expressions ("expr_00"); each subject's own performance of a
+  // prompt is in subjects()[s].expressions. Empty without shared prompts.
+  const std::vector<Expression>& prompts() const { return prompts_; }
   SubjectData GenerateSubject(int index) const;
   // The same subject's database expressions and sequences on the irregular
   // tessellation and without head motion: what a studio has when a subject
@@ -136,6 +141,7 @@ class World {
   Tessellation regular_, irregular_;
   Identity template_identity_, creature_identity_;
   std::unique_ptr<FaceModel> template_model_;
+  std::vector<Expression> prompts_;
   std::vector<Subject> subjects_;
   std::vector<EvalCaseSpec> eval_cases_;
 };

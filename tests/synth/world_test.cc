@@ -235,9 +235,24 @@ TEST(WorldTest, DatabaseSubjectsPerformOnePromptListEachTheirOwnWay) {
     }
   }
   EXPECT_GT(differ, 0);  // people do a prompt their own way
+  // The prompt sheet: what each was asked for, named as their expressions;
+  // every performance has the prompt's units at 1 +- 4 sigma of its weight.
+  ASSERT_EQ(static_cast<int>(world.prompts().size()), SmallWorld().expressions);
+  for (int e = 0; e < SmallWorld().expressions; ++e) {
+    const Activations& p = world.prompts()[e].activations;
+    EXPECT_EQ(world.prompts()[e].name, subjects[0].expressions[e].name);
+    for (const Subject& subject : subjects) {
+      const Activations& a = subject.expressions[e].activations;
+      for (int k = 0; k < p.size(); ++k) {
+        EXPECT_EQ(p(k) > 0, a(k) > 0) << "prompt " << e << " unit " << k;
+        if (p(k) > 0 && a(k) < 1) EXPECT_LT(std::abs(a(k) / p(k) - 1), 0.6);
+      }
+    }
+  }
   WorldOptions own = SmallWorld();
   own.shared_prompts = false;
   const World random(own);
+  EXPECT_TRUE(random.prompts().empty());
   int same_units = 0;
   for (int e = 0; e < own.expressions; ++e) {
     const Activations& a = random.subjects()[0].expressions[e].activations;

@@ -245,23 +245,28 @@ std::string MakePromptDataset(const std::string& name) {
       });
 }
 
-// Mean error of a model on the held-out person when the template side is
-// the mean of the training people's T* (what the template does: gain 1.17
+// Mean gain of the training people: their consensus's.
+double MeanTrainingGain() {
+  double mean_gain = 0;
+  for (int s = 0; s < kPromptSubjects; ++s)
+    if (s != kHeldOut) mean_gain += PromptGain(s) / (kPromptSubjects - 1);
+  return mean_gain;
+}
+
+// Mean error of a model on the held-out person when the template performs
+// each prompt at `template_gain` (the training people's consensus: 1.17,
 // against the held-out person's 1.75).
-double HeldOutErrorOnConsensus(const std::string& model) {
+double HeldOutError(const std::string& model, double template_gain) {
   auto engine = Engine::Load(model, {});
   EXPECT_OK(engine.status());
   const Mesh tmpl = GridPatch(6, 10);
   const Mesh neutral = GridPatch(6, PromptBump(kHeldOut));
   auto id = (*engine)->RegisterTarget(neutral);
   EXPECT_OK(id.status());
-  double mean_gain = 0;
-  for (int s = 0; s < kPromptSubjects; ++s)
-    if (s != kHeldOut) mean_gain += PromptGain(s) / (kPromptSubjects - 1);
   std::vector<Positions> frames;
   for (int e = 0; e < 6; ++e)
     frames.push_back(tmpl.positions +
-                     PromptField(tmpl.positions, e) * mean_gain);
+                     PromptField(tmpl.positions, e) * template_gain);
   auto out = (*engine)->Transfer(*id, frames);
   EXPECT_OK(out.status());
   double sum = 0;
@@ -272,6 +277,9 @@ double HeldOutErrorOnConsensus(const std::string& model) {
             .norm()
             .mean();
   return sum / 6;
+}
+double HeldOutErrorOnConsensus(const std::string& model) {
+  return HeldOutError(model, MeanTrainingGain());
 }
 
 TEST(TrainerTest, ConsensusTemplateSideTeachesAPersonsOwnGainFromTheNeutral) {
@@ -322,6 +330,83 @@ TEST(TrainerTest, ConsensusTemplateSideTeachesAPersonsOwnGainFromTheNeutral) {
   bad.consensus_fraction = 1.0;
   bad.consensus_min_subjects = 1;
   EXPECT_THAT(Train(bad), StatusIs(absl::StatusCode::kInvalidArgument));
+}
+
+// The template's rig for the prompt dataset: shapes "neg" and "pos", the
+// field at -5 and +5 (gain 1), and the sheet of prompts e0..e5 posing it at
+// the prompts' -5 + 2e: the template performs every prompt at gain 1.
+Rig PromptRig() {
+  Rig rig;
+  rig.neutral = GridPatch(6, 10);
+  const Positions& t0 = rig.neutral.positions;
+  rig.shapes = {{"neg", t0 + Field(t0, -5)}, {"pos", t0 + Field(t0, 5)}};
+  return rig;
+}
+PromptSheet PromptRigSheet() {
+  PromptSheet sheet;
+  for (int e = 0; e < 6; ++e) {
+    const double a = -5 + 2 * e;
+    sheet.push_back(
+        {"e" + std::to_string(e), {{a < 0 ? "neg" : "pos", std::abs(a) / 5}}});
+  }
+  return sheet;
+}
+
+TEST(TrainerTest, PromptSheetPutsTheTemplatesOwnPerformanceOnTheTemplateSide) {
+  const std::string data = MakePromptDataset("sheet");
+  TrainerOptions consensus = Learning(data, "sheet_cons.nfdt");
+  consensus.epochs = 60;
+  consensus.consensus_fraction = 1.0;
+  consensus.consensus_min_subjects = 6;
+  consensus.template_rig = PromptRig();
+  TrainerOptions sheet = consensus;
+  sheet.output_path = std::string(::testing::TempDir()) + "/sheet.nfdt";
+  sheet.prompt_sheet = PromptRigSheet();
+  ASSERT_OK_AND_ASSIGN(TrainerSummary sc, Train(consensus));
+  ASSERT_OK_AND_ASSIGN(TrainerSummary ss, Train(sheet));
+  EXPECT_EQ(sc.sheet_prompts, 0);
+  EXPECT_EQ(ss.consensus_prompts, 6);
+  EXPECT_EQ(ss.sheet_prompts, 6);
+  EXPECT_NE(ss.BriefReport().find("(6 from the prompt sheet)"),
+            std::string::npos);
+  // Untrained (delta skip), validation is delta transfer from the template
+  // side: the rig posed by the sheet, gain 1 on the held-out person's 1.75.
+  const Positions s0 = GridPatch(6, PromptBump(kHeldOut)).positions;
+  const Positions t0 = GridPatch(6, 10).positions;
+  double delta = 0;
+  for (int e = 0; e < 6; ++e)
+    delta += (PromptField(t0, e) - PromptField(s0, e) * PromptGain(kHeldOut))
+                 .rowwise()
+                 .norm()
+                 .mean() /
+             6;
+  EXPECT_NEAR(ss.history.front().validation_error_mm, delta, 1e-3);
+  EXPECT_GT(std::abs(sc.history.front().validation_error_mm - delta), 0.05);
+  // Trained on the population's way of doing the prompts, a model maps that
+  // to a person; trained on the template's own, it maps the template's, which
+  // is what it is given at inference.
+  const double e_consensus = HeldOutError(consensus.output_path, 1.0);
+  const double e_sheet = HeldOutError(sheet.output_path, 1.0);
+  std::printf(
+      "held-out error, the template performing at gain 1: trained on the "
+      "consensus %.3f mm, on the prompt sheet %.3f mm\n",
+      e_consensus, e_sheet);
+  EXPECT_LT(e_sheet, 0.7 * e_consensus);
+
+  TrainerOptions no_shape = sheet;
+  no_shape.prompt_sheet[2].weights[0].first = "smile";
+  EXPECT_THAT(Train(no_shape), StatusIs(absl::StatusCode::kInvalidArgument,
+                                        HasSubstr("no shape 'smile'")));
+  TrainerOptions other_names = sheet;
+  for (Prompt& p : other_names.prompt_sheet) p.name = "x" + p.name;
+  EXPECT_THAT(Train(other_names),
+              StatusIs(absl::StatusCode::kFailedPrecondition,
+                       HasSubstr("none of the prompt sheet's 6 prompts")));
+  TrainerOptions no_consensus = sheet;
+  no_consensus.consensus_fraction = 0;
+  EXPECT_THAT(Train(no_consensus),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("prompt sheet needs consensus_fraction")));
 }
 
 // A motion of the left half of the grid (x < 0), or with `right` its mirror

@@ -17,6 +17,7 @@
 #include "core/base/status_macros.h"
 #include "core/io/eval_set.h"
 #include "core/io/mesh_io.h"
+#include "core/io/prompt_sheet.h"
 #include "core/synth/world.h"
 #include "nlohmann/json.hpp"
 #include "training/tool/cli.h"
@@ -88,6 +89,24 @@ absl::Status WriteSubject(const World& world, int index,
                      data.truth_sequences);
 }
 
+// The capture session's prompt sheet (core/io/prompt_sheet.h): each shared
+// prompt's nominal activations as weights of the template rig's shapes, one
+// shape per action unit of the same name.
+absl::Status WriteWorldPromptSheet(const World& world,
+                                   const std::string& path) {
+  PromptSheet sheet;
+  for (const synth::Expression& e : world.prompts()) {
+    Prompt p;
+    p.name = e.name;
+    for (int k = 0; k < e.activations.size(); ++k) {
+      if (e.activations(k) != 0)
+        p.weights.emplace_back(synth::ActionUnitNames()[k], e.activations(k));
+    }
+    sheet.push_back(std::move(p));
+  }
+  return WritePromptSheet(path, sheet);
+}
+
 // A held-out subject's captures on the irregular tessellation, in the
 // database layout, without head motion: the ground truth of
 // `nfdt eval --dataset D --target-database WORLD/eval/irregular_captures`.
@@ -129,6 +148,7 @@ absl::Status WriteManifest(const World& world, const std::string& out) {
   m["head_motion"] = o.head_motion;
   m["shared_prompts"] = o.shared_prompts;
   m["unit_prompts"] = o.unit_prompts;
+  if (!world.prompts().empty()) m["prompt_sheet"] = "database/prompts.json";
   json subjects = json::array();
   for (const synth::Subject& s : world.subjects()) {
     json e = json::array(), q = json::array();
@@ -255,6 +275,8 @@ int RunSynth(const std::vector<std::string>& args) {
   ParallelFor(
       0, static_cast<int>(world.subjects().size()),
       [&](int i) { finish(WriteSubject(world, i, out)); }, workers);
+  if (status.ok() && !world.prompts().empty())
+    status = WriteWorldPromptSheet(world, out + "/database/prompts.json");
   if (!status.ok()) return Fail(status);
 
   const std::string eval_dir = out + "/eval";

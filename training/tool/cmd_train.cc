@@ -14,7 +14,7 @@ namespace {
 
 int RunTrain(const std::vector<std::string>& args) {
   trainer::TrainerOptions o;
-  std::string rig_path, seed_text = "1";
+  std::string rig_path, sheet_path, seed_text = "1";
   int seed = 1;
   bool quiet = false;
   FlagSet flags("nfdt train",
@@ -40,6 +40,11 @@ int RunTrain(const std::vector<std::string>& args) {
                "people performed one prompt list)");
   flags.Int("consensus-min-subjects", &o.consensus_min_subjects,
             "training subjects a prompt name needs for a consensus");
+  flags.String(
+      "prompt-sheet", &sheet_path,
+      "the capture session's prompt sheet (JSON, DATABASE/prompts.json "
+      "from nfdt synth): a prompt's consensus is then the template "
+      "rig (--template-rig) posed by its weights");
   flags.Double("mirror-fraction", &o.mirror_fraction,
                "fraction of training samples flipped left to right through "
                "the template's vertex mirror map (needs a symmetric "
@@ -108,6 +113,11 @@ int RunTrain(const std::vector<std::string>& args) {
     absl::StatusOr<Rig> rig = ReadRig(rig_path);
     if (!rig.ok()) return Fail(rig.status());
     o.template_rig = *std::move(rig);
+  }
+  if (!sheet_path.empty()) {
+    absl::StatusOr<PromptSheet> sheet = ReadPromptSheet(sheet_path);
+    if (!sheet.ok()) return Fail(sheet.status());
+    o.prompt_sheet = *std::move(sheet);
   }
   if (o.notes.empty()) o.notes = "nfdt train " + absl::StrJoin(args, " ");
   if (!quiet) o.progress = TerminalProgress();

@@ -5,5 +5,5 @@ add_library(nfdt_trainer
   trainer.cc
 )
 target_link_libraries(nfdt_trainer
-  PUBLIC nfdt_nn nfdt_geometry nfdt_base absl::status absl::statusor
-  PRIVATE nfdt_datagen nfdt_io nfdt_render absl::strings absl::str_format)
+  PUBLIC nfdt_nn nfdt_geometry nfdt_io nfdt_base absl::status absl::statusor
+  PRIVATE nfdt_datagen nfdt_render absl::strings absl::str_format)

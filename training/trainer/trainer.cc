@@ -44,6 +44,8 @@ absl::Status TrainerOptions::Validate() const {
     return bad("mirror_fraction must be in [0, 1]");
   if (consensus_min_subjects < 2)
     return bad("consensus_min_subjects must be >= 2");
+  if (!prompt_sheet.empty() && !(consensus_fraction > 0))
+    return bad("a prompt sheet needs consensus_fraction > 0");
   if (!(learning_rate > 0)) return bad("learning_rate must be > 0");
   if (final_learning_rate_fraction < 0 || final_learning_rate_fraction > 1)
     return bad("final_learning_rate_fraction must be in [0, 1]");
@@ -67,6 +69,9 @@ std::string TrainerSummary::BriefReport() const {
     absl::StrAppendFormat(&report,
                           "; %d prompts with a consensus template side",
                           consensus_prompts);
+    if (sheet_prompts > 0)
+      absl::StrAppendFormat(&report, " (%d from the prompt sheet)",
+                            sheet_prompts);
     if (!history.empty() && history.back().validation_own_mm >= 0)
       absl::StrAppendFormat(&report, ", validation with own T* %.3f mm",
                             history.back().validation_own_mm);
@@ -90,21 +95,31 @@ struct Samples {
 };
 
 // Fills consensus and Item::consensus (TrainerOptions::consensus_fraction):
-// per static sample name, the mean T* over the training split's samples of
-// that name, for names held by at least `min_subjects` training subjects.
-// Returns the number of prompts found.
+// per static sample name, the template rig posed by the prompt sheet when the
+// sheet has the name (`posed`: name -> #Vt by 3 mm on the dataset's template
+// neutral), else the mean T* over the training split's samples of that name
+// for names held by at least `min_subjects` training subjects. Returns the
+// number of prompts found; `from_sheet` receives how many came from `posed`.
 int BuildConsensus(const DatasetReader& reader, int min_subjects,
-                   Samples* all) {
+                   const std::map<std::string, PositionsF>& posed, Samples* all,
+                   int* from_sheet) {
   std::map<std::string, std::vector<int>> by_name;  // name -> train items
   const auto& refs = reader.samples();
   for (size_t i = 0; i < refs.size(); ++i) {
     const ShardInfo& info = reader.shards()[refs[i].shard];
     const std::string& name = info.sample_names[refs[i].index];
-    if (info.split == "train" && !IsSequenceName(name))
+    if (!IsSequenceName(name) && (info.split == "train" || posed.count(name)))
       by_name[name].push_back(static_cast<int>(i));
   }
   std::map<std::string, int> index;
+  *from_sheet = 0;
   for (const auto& [name, items] : by_name) {
+    if (auto it = posed.find(name); it != posed.end()) {
+      index[name] = static_cast<int>(all->consensus.size());
+      all->consensus.push_back(it->second);
+      ++*from_sheet;
+      continue;
+    }
     if (static_cast<int>(items.size()) < min_subjects) continue;
     Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(
         all->items[items[0]].template_expression.rows(), 3);
@@ -118,6 +133,22 @@ int BuildConsensus(const DatasetReader& reader, int min_subjects,
     if (it != index.end()) all->items[i].consensus = it->second;
   }
   return static_cast<int>(all->consensus.size());
+}
+
+// The prompt sheet's poses of the template rig as dataset template sides:
+// "expressions/<prompt>" -> t0 + (posed - rig neutral), #Vt by 3 mm.
+absl::StatusOr<std::map<std::string, PositionsF>> PosedPrompts(
+    const PromptSheet& sheet, const Rig& rig, const Positions& t0) {
+  std::map<std::string, PositionsF> posed;
+  for (const Prompt& p : sheet) {
+    absl::StatusOr<Positions> pose = PoseRig(rig, p);
+    if (!pose.ok())
+      return absl::InvalidArgumentError(
+          absl::StrCat("prompt sheet: ", pose.status().message()));
+    posed["expressions/" + p.name] =
+        (t0 + (*pose - rig.neutral.positions)).cast<float>();
+  }
+  return posed;
 }
 
 absl::StatusOr<Samples> LoadAll(const DatasetReader& reader, int threads) {
@@ -311,6 +342,17 @@ std::vector<std::pair<std::string, std::string>> ScheduleOptions(
   if (o.weight_average_decay > 0)
     options.push_back(
         {"weight_average_decay", absl::StrCat(o.weight_average_decay)});
+  if (!o.prompt_sheet.empty()) {
+    Hasher h;
+    for (const Prompt& p : o.prompt_sheet) {
+      h.Add(p.name);
+      for (const auto& [shape, w] : p.weights) {
+        h.Add(shape);
+        h.AddValue(w);
+      }
+    }
+    options.push_back({"prompt_sheet", HashToHex(h.digest())});
+  }
   return options;
 }
 
@@ -442,8 +484,17 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
   NFDT_ASSIGN_OR_RETURN(Samples samples, LoadAll(reader, o.threads));
   TrainerSummary summary;
   if (o.consensus_fraction > 0) {
+    NFDT_ASSIGN_OR_RETURN(const auto posed,
+                          PosedPrompts(o.prompt_sheet, o.template_rig,
+                                       dataset_template.positions));
     summary.consensus_prompts =
-        BuildConsensus(reader, o.consensus_min_subjects, &samples);
+        BuildConsensus(reader, o.consensus_min_subjects, posed, &samples,
+                       &summary.sheet_prompts);
+    if (!o.prompt_sheet.empty() && summary.sheet_prompts == 0)
+      return absl::FailedPreconditionError(absl::StrCat(
+          o.dataset_dir, ": none of the prompt sheet's ", o.prompt_sheet.size(),
+          " prompts names a static expression of the dataset (expected "
+          "sample names \"expressions/<prompt>\")"));
     if (summary.consensus_prompts == 0)
       return absl::FailedPreconditionError(absl::StrCat(
           o.dataset_dir, ": consensus_fraction ", o.consensus_fraction,

@@ -17,6 +17,7 @@
 #include "absl/status/statusor.h"
 #include "core/base/progress.h"
 #include "core/geometry/mesh.h"
+#include "core/io/prompt_sheet.h"
 #include "core/nn/model_config.h"
 
 namespace nfdt::trainer {
@@ -54,6 +55,13 @@ struct TrainerOptions {
   // does: the situation at inference).
   double consensus_fraction = 0;
   int consensus_min_subjects = 10;
+  // The capture session's prompt sheet (core/io/prompt_sheet.h): with it,
+  // a prompt's consensus is the template rig posed by the sheet's weights
+  // (how the template itself performs the prompt) instead of the mean T*
+  // (how the training people do, projected: the population's way, not the
+  // template's). Names not on the sheet keep the mean T*. Needs
+  // consensus_fraction > 0 and a template_rig with every shape it names.
+  PromptSheet prompt_sheet;
   // Fraction of training samples flipped left to right (x about the
   // template's mid-plane) through the template's vertex mirror map: the
   // mirrored person is another identity doing the mirrored expression, so the
@@ -110,6 +118,7 @@ struct TrainerSummary {
   int train_samples = 0, heldout_samples = 0;
   int template_vertices = 0;
   int consensus_prompts = 0;  // prompts with a consensus template side
+  int sheet_prompts = 0;      // of them, posed from the prompt sheet
   long long parameters = 0;
   double initial_validation_error_mm = -1;  // before any training
   double final_validation_error_mm = -1;
