@@ -697,6 +697,71 @@ TEST_F(EngineTest, IdentityRankMapReachesEveryVertexThroughTheCache) {
     EXPECT_LT((b[f] - b8[f]).cwiseAbs().maxCoeff(), 1e-4);
 }
 
+// Training on a vertex subset with the whole neutral's target features as
+// Batch::identity_features gives the subset's tokens the identity code the
+// engine computes from every vertex: a block-free network (pointwise but for
+// the code) reproduces the engine's output on the subset exactly, and
+// pooling the subset alone does not.
+TEST_F(EngineTest, SubsetTrainingSeesTheWholeNeutralsIdentityCode) {
+  ModelConfig c = TinyConfig();
+  c.blocks = 0;
+  c.position_bands = 2;
+  c.identity_code = true;
+  ASSERT_OK_AND_ASSIGN(ModelFile m, UntrainedModel(c, rig_));
+  for (WeightTensor& w : m.weights)
+    if (w.name == "identity_mlp.2.weight")
+      for (size_t i = 0; i < w.values.size(); ++i)
+        w.values[i] = 0.5f * static_cast<float>(std::sin(1.0 + i));
+  const std::string path = TempPath("engine_pool.nfdt");
+  ASSERT_OK(WriteModelFile(path, m));
+  ASSERT_OK_AND_ASSIGN(auto engine, Engine::Load(path, EngineOptions{}));
+  Mesh target = GridPatch(8, 14);
+  target.positions.row(63) += Eigen::RowVector3d(0, 0, 6);
+  const Positions& t0 = rig_.neutral.positions;
+  const Positions& frame = rig_.shapes[0].positions;
+  ASSERT_OK_AND_ASSIGN(auto out,  // displacements from the target neutral
+                       engine->Transfer(*engine->RegisterTarget(target),
+                                        std::vector<Positions>{frame}));
+  LearnerOptions lo;
+  lo.config = c;
+  lo.threads = 1;
+  ASSERT_OK_AND_ASSIGN(auto learner, Learner::Create(lo));
+  ASSERT_OK(learner->SetWeights(m.weights));
+  const std::vector<int> subset = {0, 5, 20, 41};
+  Positions t0s(4, 3), fs(4, 3), s0s(4, 3);
+  for (int i = 0; i < 4; ++i) {
+    t0s.row(i) = t0.row(subset[i]);
+    fs.row(i) = frame.row(subset[i]);
+    s0s.row(i) = target.positions.row(subset[i]);
+  }
+  Batch b;
+  b.samples = 1;
+  b.vertices = 4;
+  FeaturesF tf = TemplateFeatures(c, t0s, fs);
+  FeaturesF gf = TargetFeatures(c, s0s, t0s);
+  b.template_features.assign(tf.data(), tf.data() + tf.size());
+  b.target_features.assign(gf.data(), gf.data() + gf.size());
+  for (int i = 0; i < 4; ++i)
+    for (int k = 0; k < 3; ++k)
+      b.target_displacement.push_back(
+          static_cast<float>(out[0](subset[i], k) / c.displacement_scale_mm));
+  ASSERT_OK_AND_ASSIGN(double subset_pooled, learner->MeanErrorMm(b));
+  FeaturesF all = TargetFeatures(c, target.positions, t0);
+  b.identity_vertices = target.num_vertices();
+  b.identity_features.assign(all.data(), all.data() + all.size());
+  ASSERT_OK_AND_ASSIGN(double whole, learner->MeanErrorMm(b));
+  std::printf(
+      "learner on 4 tokens vs the engine on all: %.2g mm with the whole "
+      "neutral's code, %.3g mm pooling the 4\n",
+      whole, subset_pooled);
+  EXPECT_LT(whole, 1e-4);
+  EXPECT_GT(subset_pooled, 1e-2);
+  b.identity_vertices = 5;  // not what identity_features holds
+  EXPECT_THAT(learner->MeanErrorMm(b),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("identity_features")));
+}
+
 // The vertex table: a block-free network without the delta skip is
 // pointwise, so a code set on template vertex 5 moves the target at that
 // vertex only (same topology), and on another topology exactly at the target
