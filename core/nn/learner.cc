@@ -26,13 +26,6 @@ absl::Status Batch::Validate() const {
     return absl::InvalidArgumentError(absl::StrCat(
         "batch: template_vertex has ", template_vertex.size(), " entries for ",
         samples, " samples of ", vertices, " vertices"));
-  if (identity_vertices < 0 ||
-      identity_features.size() !=
-          static_cast<size_t>(samples) * identity_vertices * kFeatureChannels)
-    return absl::InvalidArgumentError(
-        absl::StrCat("batch: identity_features has ", identity_features.size(),
-                     " values for ", samples, " samples of ", identity_vertices,
-                     " identity vertices"));
   return absl::OkStatus();
 }
 
@@ -80,10 +73,8 @@ class TorchLearner : public Learner {
       net_->train();
       auto [tmpl, tgt, truth] = ToTensors(batch);
       optimizer_->zero_grad();
-      torch::Tensor loss =
-          torch::mse_loss(net_->forward(tmpl, tgt, VertexCodes(net_, batch),
-                                        IdentityFeatures(batch)),
-                          truth);
+      torch::Tensor loss = torch::mse_loss(
+          net_->forward(tmpl, tgt, VertexCodes(net_, batch)), truth);
       loss.backward();
       optimizer_->step();
       loss_value = loss.item<double>();
@@ -107,9 +98,8 @@ class TorchLearner : public Learner {
       ShapeTransformer& net = average_ ? average_ : net_;
       net->eval();
       auto [tmpl, tgt, truth] = ToTensors(batch);
-      torch::Tensor diff = net->forward(tmpl, tgt, VertexCodes(net, batch),
-                                        IdentityFeatures(batch)) -
-                           truth;
+      torch::Tensor diff =
+          net->forward(tmpl, tgt, VertexCodes(net, batch)) - truth;
       error = diff.norm(2, {-1}).mean().item<double>() *
               options_.config.displacement_scale_mm;
     }));
@@ -224,15 +214,6 @@ class TorchLearner : public Learner {
             .to(device_);
     return net->VertexCodes(index, torch::ones({b.samples, b.vertices, 1},
                                                torch::TensorOptions(device_)));
-  }
-
-  // Batch::identity_features as [B, P, 6]; undefined when empty.
-  torch::Tensor IdentityFeatures(const Batch& b) const {
-    if (b.identity_vertices == 0) return {};
-    return torch::from_blob(const_cast<float*>(b.identity_features.data()),
-                            {b.samples, b.identity_vertices, kFeatureChannels},
-                            torch::kFloat32)
-        .to(device_);
   }
 
   std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> ToTensors(

@@ -22,10 +22,6 @@ namespace nfdt::nn {
 //   target_displacement samples * vertices * 3, (S_P - S0) / ds (normalised)
 //   template_vertex    samples * vertices, each token's template vertex
 //                      (needed with ModelConfig::vertex_codes, else empty)
-//   identity_features  samples * identity_vertices * 6: the target features
-//                      of the whole neutral for the identity code to pool
-//                      (ModelConfig::identity_code) when the tokens are a
-//                      vertex subset; empty: it pools the tokens
 struct Batch {
   int samples = 0;
   int vertices = 0;
@@ -33,8 +29,6 @@ struct Batch {
   std::vector<float> target_features;
   std::vector<float> target_displacement;
   std::vector<int64_t> template_vertex;
-  int identity_vertices = 0;
-  std::vector<float> identity_features;
 
   absl::Status Validate() const;
 };

@@ -184,24 +184,19 @@ torch::Tensor ShapeTransformerImpl::VertexCodes(const torch::Tensor& corners,
 }
 
 torch::Tensor ShapeTransformerImpl::EncodeTarget(
-    const torch::Tensor& target_features, const torch::Tensor& vertex_code,
-    const torch::Tensor& identity_features) {
+    const torch::Tensor& target_features, const torch::Tensor& vertex_code) {
   torch::Tensor f = WithPositionBands(target_features, config.position_bands);
   torch::Tensor code = target_mlp->forward(f);
   if (config.vertex_codes > 0) code = code + vertex_code;
   if (!config.identity_code) return code;
-  // [B, P, 3] offsets, [B, P, 1 + 3 + 6 bands] basis: the mean of their
-  // outer product over the pooled vertices, [B, 3 * basis].
-  torch::Tensor g =
-      identity_features.defined()
-          ? WithPositionBands(identity_features, config.position_bands)
-          : f;
-  torch::Tensor offset = g.narrow(2, 0, 3);
+  // [B, N, 3] offsets, [B, N, 1 + 3 + 6 bands] basis: the mean of their
+  // outer product over the vertices, [B, 3 * basis].
+  torch::Tensor offset = f.narrow(2, 0, 3);
   torch::Tensor basis = torch::cat(
-      {torch::ones_like(offset.narrow(2, 0, 1)), g.narrow(2, 3, g.size(2) - 3)},
+      {torch::ones_like(offset.narrow(2, 0, 1)), f.narrow(2, 3, f.size(2) - 3)},
       2);
   torch::Tensor pooled =
-      torch::matmul(basis.transpose(1, 2), offset) / g.size(1);
+      torch::matmul(basis.transpose(1, 2), offset) / f.size(1);
   torch::Tensor film = identity_mlp->forward(pooled.flatten(1));  // [B, 2D]
   const int64_t d = config.width;
   code = code * (1 + film.narrow(1, 0, d).unsqueeze(1)) +

@@ -74,14 +74,8 @@ class ShapeTransformerImpl : public torch::nn::Module {
   // token). Depends only on the target neutral, so the engine caches it per
   // target. vertex_code: [B or 1, N, D], the vertex table read at the
   // tokens (VertexCodes); needed with config.vertex_codes, ignored without.
-  // identity_features: [B or 1, P, 6], the target features the identity
-  // code pools (config.identity_code); undefined: the tokens'. Training on
-  // vertex subsets passes the whole neutral here, so the code a sample sees
-  // is the one inference computes from every vertex, not a subset's noisy
-  // estimate.
   torch::Tensor EncodeTarget(const torch::Tensor& target_features,
-                             const torch::Tensor& vertex_code = {},
-                             const torch::Tensor& identity_features = {});
+                             const torch::Tensor& vertex_code = {});
   // The vertex table read at template vertices: corners [..., K] (int64
   // template vertex indices) weighted by weights [..., K] (a triangle's
   // barycentric coordinates, or K = 1 and weight 1 for a template vertex
@@ -94,10 +88,9 @@ class ShapeTransformerImpl : public torch::nn::Module {
                        const torch::Tensor& target_code);
   torch::Tensor forward(const torch::Tensor& template_features,
                         const torch::Tensor& target_features,
-                        const torch::Tensor& vertex_code = {},
-                        const torch::Tensor& identity_features = {}) {
-    return Decode(template_features, EncodeTarget(target_features, vertex_code,
-                                                  identity_features));
+                        const torch::Tensor& vertex_code = {}) {
+    return Decode(template_features,
+                  EncodeTarget(target_features, vertex_code));
   }
 
   ModelConfig config;

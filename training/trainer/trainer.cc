@@ -243,21 +243,24 @@ void AddToBatch(const nn::ModelConfig& config, const PositionsF& t0,
   const PositionsF& template_side = consensus && item.consensus >= 0
                                         ? samples.consensus[item.consensus]
                                         : item.template_expression;
-  const Eigen::RowVector3f flip(-1, 1, 1);
-  // Row v of `p` (or, mirrored, of its mirror image about the template).
-  auto row = [&](const PositionsF& p, int v) -> Eigen::RowVector3f {
-    if (mirror == nullptr) return p.row(v);
-    const int w = (*mirror)[v];
-    return t0.row(v) + (p.row(w) - t0.row(w)).cwiseProduct(flip);
-  };
   const int n = static_cast<int>(vertices.size());
   PositionsF t0s(n, 3), tss(n, 3), s0s(n, 3), ds(n, 3);
+  const Eigen::RowVector3f flip(-1, 1, 1);
   for (int i = 0; i < n; ++i) {
     const int v = vertices[i];
     t0s.row(i) = t0.row(v);
-    tss.row(i) = row(template_side, v);
-    s0s.row(i) = row(s0, v);
-    ds.row(i) = row(item.subject_expression, v) - row(s0, v);
+    if (mirror == nullptr) {
+      tss.row(i) = template_side.row(v);
+      s0s.row(i) = s0.row(v);
+      ds.row(i) = item.subject_expression.row(v) - s0.row(v);
+    } else {
+      const int w = (*mirror)[v];
+      tss.row(i) =
+          t0.row(v) + (template_side.row(w) - t0.row(w)).cwiseProduct(flip);
+      s0s.row(i) = t0.row(v) + (s0.row(w) - t0.row(w)).cwiseProduct(flip);
+      ds.row(i) =
+          (item.subject_expression.row(w) - s0.row(w)).cwiseProduct(flip);
+    }
   }
   nn::FeaturesF tf = nn::TemplateFeatures(config, t0s, tss);
   nn::FeaturesF gf = nn::TargetFeatures(config, s0s, t0s);
@@ -268,17 +271,6 @@ void AddToBatch(const nn::ModelConfig& config, const PositionsF& t0,
   if (config.vertex_codes > 0)
     batch->template_vertex.insert(batch->template_vertex.end(),
                                   vertices.begin(), vertices.end());
-  // On a vertex subset the identity code still pools the whole neutral, as
-  // the engine's does at inference.
-  const int nv = static_cast<int>(t0.rows());
-  if (config.identity_code && n < nv) {
-    PositionsF s0_all(nv, 3);
-    for (int v = 0; v < nv; ++v) s0_all.row(v) = row(s0, v);
-    nn::FeaturesF all = nn::TargetFeatures(config, s0_all, t0);
-    batch->identity_features.insert(batch->identity_features.end(), all.data(),
-                                    all.data() + all.size());
-    batch->identity_vertices = nv;
-  }
   const float inv = static_cast<float>(1.0 / config.displacement_scale_mm);
   for (int i = 0; i < n; ++i)
     for (int k = 0; k < 3; ++k)
