@@ -114,6 +114,9 @@ int RunTrain(const std::vector<std::string>& args) {
     if (!rig.ok()) return Fail(rig.status());
     o.template_rig = *std::move(rig);
   }
+  if (!sheet_path.empty() && rig_path.empty())
+    return Fail(absl::InvalidArgumentError(
+        "--prompt-sheet poses the template rig: give it with --template-rig"));
   if (!sheet_path.empty()) {
     absl::StatusOr<PromptSheet> sheet = ReadPromptSheet(sheet_path);
     if (!sheet.ok()) return Fail(sheet.status());
