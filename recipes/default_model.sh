@@ -17,8 +17,9 @@ mkdir -p "$WORK" "$ROOT/models"
 # expressions of each (measured: 160 people x 12 expressions beat 34 x 50).
 # Every person performs the same 36 prompts (the world's default, as in a
 # capture session), each in their own way, which lets training below put the
-# prompt's consensus on the template side.
-[ -d "$WORK/world" ] || "$NFDT" synth --out "$WORK/world" --seed 1 \
+# prompt's consensus on the template side; synth writes the session's prompt
+# sheet as database/prompts.json.
+[ -f "$WORK/world/database/prompts.json" ] || "$NFDT" synth --out "$WORK/world" --seed 1 \
   --subjects 420 --heldout 20 --expressions 36 --sequences 0 --eval-subjects 0
 "$NFDT" datagen --template "$WORK/world/template/rig" --database "$WORK/world/database" \
   --truth "$WORK/world/truth" \
@@ -37,14 +38,17 @@ mkdir -p "$WORK" "$ROOT/models"
 # static / sequence rows, against 1.03x / 1.01x without). Since session 11
 # also a learned code per template vertex, a 48-number identity part of the
 # per-vertex map and a moving average of the weights as the model (two
-# seeds: 1-3% lower eval error than without; models/README.md).
+# seeds: 1-3% lower eval error than without; models/README.md). Since
+# session 12 the consensus is the template rig posed by the prompt sheet
+# (how the template itself performs each prompt) rather than the mean T*,
+# and the identity code pools the whole neutral even on vertex subsets.
 "$NFDT" train --dataset "$WORK/dataset" --template-rig "$WORK/world/template/rig" \
   --out "$ROOT/models/default.nfdt" --checkpoint "$WORK/default.ckpt" --resume \
   --log "$ROOT/models/default.csv" --plot "$ROOT/models/default.png" \
   --width 64 --blocks 3 --heads 4 --mlp-ratio 2 --attention induced --inducing 64 --delta-skip --correction-gate 0.3 --position-bands 6 --linear-map --identity-code \
   --vertex-codes --identity-rank 48 --weight-average 0.999 \
   --vertex-subset 384 --batch 8 --epochs 120 --samples-per-epoch 1024 \
-  --consensus-fraction 0.5 \
+  --consensus-fraction 0.75 --prompt-sheet "$WORK/world/database/prompts.json" \
   --lr 1e-3 --final-lr 0.05 --warmup 100 --validation-samples 48 \
   --seed 1 --threads 1 --device cpu \
   --notes "recipes/default_model.sh"

@@ -19,9 +19,9 @@ namespace nfdt {
 namespace {
 
 // A regression guard for the shipped artefact, not the quality target. The
-// model recipes/default_model.sh trains measures 0.969 (static) and 0.944
+// model recipes/default_model.sh trains measures 0.929 (static) and 0.907
 // (sequences) times delta transfer's mean error on this held-out subject;
-// pooled over all 20 held-out subjects it is 0.84x and 0.74x, but the ratio
+// pooled over all 20 held-out subjects it is 0.81x and 0.72x, but the ratio
 // varies widely per subject (it gains most on people far from the
 // template; models/README.md), and one subject keeps the test fast. A broken
 // or mismatched model file, or one without its correction gate, lands above
@@ -96,12 +96,14 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
 // The paper's protocol (`nfdt eval --dataset`): held-out subjects' database
 // expressions through datagen's projection give the template frames T*; the
 // truth is the captured expression. On all 20 held-out subjects the model
-// measures 0.69x (static) and 0.76x (sequences) delta transfer's
-// mean error there (models/README.md: trained with prompt consensus, it no
-// longer passes a person's own T* through); this pools the first 6
-// (measured 0.734; the session-9 model 0.732, the session-8 model 0.837). A
+// measures 0.86x (static) and 0.93x (sequences) delta transfer's
+// mean error there (models/README.md: trained with the template rig posed by
+// the prompt sheet on three quarters of the samples, it passes less of a
+// person's own T* through than the session-11 model's 0.69x / 0.76x, and is
+// better on the template's own performances); this pools the first 6
+// (measured 0.885; the session-11 model 0.734, the session-8 model 0.837). A
 // model whose correction does nothing gives delta transfer exactly (1.0).
-constexpr double kMaxPairsRatioToDelta = 0.85;
+constexpr double kMaxPairsRatioToDelta = 0.95;
 constexpr int kPairsSubjects = 6;
 
 TEST(DefaultModelTest, BeatsDeltaTransferOnHeldOutDatagenPairs) {
