@@ -282,18 +282,25 @@ double HeldOutErrorOnConsensus(const std::string& model) {
   return HeldOutError(model, MeanTrainingGain());
 }
 
+// 60 epochs on the prompt dataset; with `consensus` every sample takes its
+// prompt's consensus as the template side (all of them: here own T* equals
+// the person's motion exactly, so mixed in it pins the output to the input's
+// gain; the recipe mixes on a world where T* is only close).
+TrainerOptions PromptLearning(const std::string& data, const std::string& out,
+                              bool consensus) {
+  TrainerOptions o = Learning(data, out);
+  o.epochs = 60;
+  if (consensus) {
+    o.consensus_fraction = 1.0;
+    o.consensus_min_subjects = 6;
+  }
+  return o;
+}
+
 TEST(TrainerTest, ConsensusTemplateSideTeachesAPersonsOwnGainFromTheNeutral) {
   const std::string data = MakePromptDataset("prompts");
-  TrainerOptions own = Learning(data, "own.nfdt");
-  own.epochs = 60;
-  own.batch_size = 6;
-  TrainerOptions consensus = own;
-  consensus.output_path = std::string(::testing::TempDir()) + "/cons.nfdt";
-  // All consensus: here own T* equals the person's motion exactly, so mixed
-  // in it pins the output to the input's gain (the recipe mixes on a world
-  // where T* is only close).
-  consensus.consensus_fraction = 1.0;
-  consensus.consensus_min_subjects = 6;
+  const TrainerOptions own = PromptLearning(data, "own.nfdt", false);
+  const TrainerOptions consensus = PromptLearning(data, "cons.nfdt", true);
   ASSERT_OK_AND_ASSIGN(TrainerSummary so, Train(own));
   ASSERT_OK_AND_ASSIGN(TrainerSummary sc, Train(consensus));
   EXPECT_EQ(so.consensus_prompts, 0);
@@ -354,13 +361,10 @@ PromptSheet PromptRigSheet() {
 
 TEST(TrainerTest, PromptSheetPutsTheTemplatesOwnPerformanceOnTheTemplateSide) {
   const std::string data = MakePromptDataset("sheet");
-  TrainerOptions consensus = Learning(data, "sheet_cons.nfdt");
-  consensus.epochs = 60;
-  consensus.consensus_fraction = 1.0;
-  consensus.consensus_min_subjects = 6;
+  TrainerOptions consensus = PromptLearning(data, "sheet_cons.nfdt", true);
   consensus.template_rig = PromptRig();
-  TrainerOptions sheet = consensus;
-  sheet.output_path = std::string(::testing::TempDir()) + "/sheet.nfdt";
+  TrainerOptions sheet = PromptLearning(data, "sheet.nfdt", true);
+  sheet.template_rig = PromptRig();
   sheet.prompt_sheet = PromptRigSheet();
   ASSERT_OK_AND_ASSIGN(TrainerSummary sc, Train(consensus));
   ASSERT_OK_AND_ASSIGN(TrainerSummary ss, Train(sheet));
