@@ -92,14 +92,8 @@ absl::StatusOr<std::vector<SubjectEntry>> ListSubjects(
 absl::StatusOr<EvalSet> ReadEvalSet(const std::string& eval_dir) {
   const std::string manifest_path =
       (fs::path(eval_dir) / "manifest.json").string();
-  NFDT_ASSIGN_OR_RETURN(std::string text, ReadFileToString(manifest_path));
-  json manifest;
-  try {
-    manifest = json::parse(text);
-  } catch (const json::exception& e) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(manifest_path, ": not valid JSON: ", e.what()));
-  }
+  NFDT_ASSIGN_OR_RETURN(json manifest,
+                        io_internal::ReadJsonFile(manifest_path));
   auto bad = [&](const std::string& what) {
     return absl::InvalidArgumentError(absl::StrCat(manifest_path, ": ", what));
   };

@@ -23,6 +23,16 @@ absl::Status WithPath(const std::string& path, const absl::Status& s) {
   return absl::Status(s.code(), absl::StrCat(path, ": ", s.message()));
 }
 
+absl::StatusOr<nlohmann::json> ReadJsonFile(const std::string& path) {
+  NFDT_ASSIGN_OR_RETURN(std::string text, ReadFileToString(path));
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(path, ": not valid JSON: ", e.what()));
+  }
+}
+
 bool IsMeshExtension(const std::string& ext) {
   return ext == "obj" || ext == "ply" || ext == "off" || ext == "stl" ||
          ext == "glb" || ext == "gltf" || ext == "drc";

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/base/files.h"
 #include "core/base/status_macros.h"
+#include "core/io/io_internal.h"
 #include "nlohmann/json.hpp"
 
 namespace nfdt {
@@ -40,14 +41,7 @@ absl::Status CheckSheet(const std::string& where, const PromptSheet& sheet) {
 }  // namespace
 
 absl::StatusOr<PromptSheet> ReadPromptSheet(const std::string& path) {
-  NFDT_ASSIGN_OR_RETURN(std::string text, ReadFileToString(path));
-  json doc;
-  try {
-    doc = json::parse(text);
-  } catch (const json::exception& e) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(path, ": not valid JSON: ", e.what()));
-  }
+  NFDT_ASSIGN_OR_RETURN(json doc, io_internal::ReadJsonFile(path));
   if (!doc.is_object() || !doc.contains("prompts") ||
       !doc["prompts"].is_object())
     return absl::InvalidArgumentError(

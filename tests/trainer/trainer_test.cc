@@ -278,9 +278,6 @@ double HeldOutError(const std::string& model, double template_gain) {
             .mean();
   return sum / 6;
 }
-double HeldOutErrorOnConsensus(const std::string& model) {
-  return HeldOutError(model, MeanTrainingGain());
-}
 
 // 60 epochs on the prompt dataset; with `consensus` every sample takes its
 // prompt's consensus as the template side (all of them: here own T* equals
@@ -320,8 +317,9 @@ TEST(TrainerTest, ConsensusTemplateSideTeachesAPersonsOwnGainFromTheNeutral) {
             std::string::npos);
   // Trained on its own T* only, a model passes the template side's gain
   // through; the consensus-trained one learned the person's from S0.
-  const double e_own = HeldOutErrorOnConsensus(own.output_path);
-  const double e_consensus = HeldOutErrorOnConsensus(consensus.output_path);
+  const double e_own = HeldOutError(own.output_path, MeanTrainingGain());
+  const double e_consensus =
+      HeldOutError(consensus.output_path, MeanTrainingGain());
   std::printf(
       "held-out error, template side the consensus: own T* %.3f mm, "
       "with consensus %.3f mm\n",
