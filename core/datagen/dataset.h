@@ -56,10 +56,6 @@ inline constexpr uint32_t kSampleLayoutTSP = 1;
 inline constexpr int kDatasetFormatVersion = 1;
 inline constexpr char kShardExtension[] = ".nfdtshard";
 
-// #V by 3 positions in float32, millimetres, row-major (one vertex = three
-// contiguous floats), the precision shards store and the trainer consumes.
-using PositionsF = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
-
 // True for the name of a sequence or one of its frames ("sequences/talk",
 // "sequences/talk#0012"); expressions are named "expressions/<stem>".
 inline bool IsSequenceName(const std::string& name) {

@@ -17,6 +17,9 @@ namespace nfdt {
 // #V by 3 vertex positions, millimetres unless a file says otherwise.
 // Row-major so one vertex is three contiguous doubles.
 using Positions = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+// The same in float32 (one vertex = three contiguous floats): the precision
+// dataset shards store and the network consumes.
+using PositionsF = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
 // #UV by 2 texture coordinates.
 using TexCoords = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
 // #T by 3 vertex indices of triangles, counter-clockwise seen from outside.

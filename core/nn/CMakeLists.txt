@@ -5,6 +5,7 @@ find_package(Torch REQUIRED)
 
 add_library(nfdt_nn
   engine.cc
+  identity_prior.cc
   learner.cc
   model_config.cc
   model_file.cc

@@ -12,6 +12,7 @@
 #include "core/base/status_macros.h"
 #include "core/geometry/correspondence.h"
 #include "core/nn/features.h"
+#include "core/nn/identity_prior.h"
 #include "core/nn/model_file.h"
 #include "core/nn/shape_transformer.h"
 #include "core/nn/torch_support.h"
@@ -46,6 +47,10 @@ struct Target {
   Correspondence at_tokens;      // another topology: of `tokens` only
   Positions template_at_tokens;  // #tokens by 3, mm
   torch::Tensor code;  // [1, #tokens, D (+ identity_rank)] on the device
+  // With an identity prior: its map A at each token (the target's code
+  // applied; for another topology interpolated from the template's
+  // vertices), #tokens by 9.
+  nn::VertexMaps prior_maps;
   std::string report;  // how it was registered
   int64_t bytes = 0;
 };
@@ -60,6 +65,15 @@ class TorchEngine : public Engine {
         net_(net) {
     const nn::ModelConfig& c = model_.config;
     info_.model_id = nn::WeightsId(model_.weights);
+    if (c.identity_prior > 0) {
+      // The prior is part of what the model computes.
+      Hasher h;
+      h.Add(info_.model_id);
+      h.Add(model_.prior.maps.data(), model_.prior.maps.size() * sizeof(float));
+      h.Add(model_.prior.directions.data(),
+            model_.prior.directions.size() * sizeof(float));
+      info_.model_id = HashToHex(h.digest());
+    }
     info_.template_vertices = model_.template_rig.neutral.num_vertices();
     info_.template_topology = model_.template_topology;
     for (const Blendshape& s : model_.template_rig.shapes)
@@ -131,6 +145,9 @@ class TorchEngine : public Engine {
             neutral.positions.row(target->tokens[k]);
       placed = correspondence.placement.Apply(placed);
     }
+    if (model_.config.identity_prior > 0) {
+      NFDT_RETURN_IF_ERROR(PriorMaps(placed, target.get()));
+    }
     FeaturesF features =
         nn::TargetFeatures(model_.config, placed, target->template_at_tokens);
     NFDT_RETURN_IF_ERROR(nn::CatchTorch("encoding the target", [&] {
@@ -146,7 +163,7 @@ class TorchEngine : public Engine {
     target->bytes = target->code.numel() * 4 + neutral.positions.size() * 8 +
                     target->template_at_tokens.size() * 8 +
                     target->at_tokens.barycentric.size() * 12 +
-                    target->tokens.size() * 4;
+                    target->tokens.size() * 4 + target->prior_maps.size() * 4;
     std::lock_guard<std::mutex> lock(mutex_);
     if (Touch(id) == nullptr) {
       lru_.push_front(id);
@@ -209,6 +226,8 @@ class TorchEngine : public Engine {
           std::min<size_t>(options_.max_batch, template_frames.size() - begin));
       std::vector<float> features(static_cast<size_t>(count) * nt *
                                   nn::kFeatureChannels);
+      const bool prior = model_.config.identity_prior > 0;
+      std::vector<float> prior_displacement(prior ? count * nt * 3 : 0);
       for (int b = 0; b < count; ++b) {
         const Positions& frame = template_frames[begin + b];
         Positions frame_at_tokens;
@@ -223,6 +242,15 @@ class TorchEngine : public Engine {
         std::copy(f.data(), f.data() + f.size(),
                   features.begin() +
                       static_cast<size_t>(b) * nt * nn::kFeatureChannels);
+        if (prior) {
+          const PositionsF d = nn::PriorDisplacement(
+                                   frame_at_tokens - target->template_at_tokens,
+                                   target->prior_maps) /
+                               static_cast<float>(ds);
+          std::copy(
+              d.data(), d.data() + d.size(),
+              prior_displacement.begin() + static_cast<size_t>(b) * nt * 3);
+        }
       }
       torch::Tensor result;
       NFDT_RETURN_IF_ERROR(nn::CatchTorch("transfer", [&] {
@@ -231,7 +259,12 @@ class TorchEngine : public Engine {
             torch::from_blob(features.data(), {count, nt, nn::kFeatureChannels},
                              torch::kFloat32)
                 .to(device_);
-        result = net_->Decode(x, target->code.expand({count, -1, -1}))
+        torch::Tensor p;
+        if (prior)
+          p = torch::from_blob(prior_displacement.data(), {count, nt, 3},
+                               torch::kFloat32)
+                  .to(device_);
+        result = net_->Decode(x, target->code.expand({count, -1, -1}), p)
                      .to(torch::kCPU, torch::kFloat64)
                      .contiguous();
       }));
@@ -257,6 +290,26 @@ class TorchEngine : public Engine {
   }
 
  private:
+  // Target::prior_maps from the target's tokens in the template frame
+  // (`placed`, #tokens by 3 mm): its code from its offsets to the template,
+  // directly on the template's topology, by least squares through the
+  // correspondence on another.
+  absl::Status PriorMaps(const Positions& placed, Target* target) {
+    const nn::IdentityPrior& prior = model_.prior;
+    const Positions offsets = placed - target->template_at_tokens;
+    if (target->same_topology) {
+      target->prior_maps = prior.Maps(prior.Code(offsets.cast<float>()));
+      return absl::OkStatus();
+    }
+    NFDT_ASSIGN_OR_RETURN(Eigen::VectorXf code,
+                          prior.CodeThrough(target->at_tokens, offsets));
+    const nn::VertexMaps at_vertices = prior.Maps(code);
+    target->prior_maps.resize(placed.rows(), 9);
+    return target->at_tokens.InterpolateRowMajor(
+        at_vertices.data(), static_cast<int>(at_vertices.rows()), 9,
+        target->prior_maps.data());
+  }
+
   // [1, #tokens, D]: the model's vertex table at the target's tokens (a
   // template vertex each, or for another topology its corresponding
   // template triangle's corners, barycentric-weighted); undefined when the

@@ -22,6 +22,10 @@ absl::Status Batch::Validate() const {
     return absl::InvalidArgumentError(
         absl::StrCat("batch: arrays do not match ", samples, " samples of ",
                      vertices, " vertices"));
+  if (!prior_displacement.empty() && prior_displacement.size() != n * 3)
+    return absl::InvalidArgumentError(absl::StrCat(
+        "batch: prior_displacement has ", prior_displacement.size(),
+        " values for ", samples, " samples of ", vertices, " vertices"));
   if (!template_vertex.empty() && template_vertex.size() != n)
     return absl::InvalidArgumentError(absl::StrCat(
         "batch: template_vertex has ", template_vertex.size(), " entries for ",
@@ -74,7 +78,8 @@ class TorchLearner : public Learner {
       auto [tmpl, tgt, truth] = ToTensors(batch);
       optimizer_->zero_grad();
       torch::Tensor loss = torch::mse_loss(
-          net_->forward(tmpl, tgt, VertexCodes(net_, batch)), truth);
+          net_->forward(tmpl, tgt, VertexCodes(net_, batch), Prior(batch)),
+          truth);
       loss.backward();
       optimizer_->step();
       loss_value = loss.item<double>();
@@ -99,7 +104,8 @@ class TorchLearner : public Learner {
       net->eval();
       auto [tmpl, tgt, truth] = ToTensors(batch);
       torch::Tensor diff =
-          net->forward(tmpl, tgt, VertexCodes(net, batch)) - truth;
+          net->forward(tmpl, tgt, VertexCodes(net, batch), Prior(batch)) -
+          truth;
       error = diff.norm(2, {-1}).mean().item<double>() *
               options_.config.displacement_scale_mm;
     }));
@@ -182,6 +188,10 @@ class TorchLearner : public Learner {
  private:
   absl::Status CheckBatch(const Batch& batch) const {
     NFDT_RETURN_IF_ERROR(batch.Validate());
+    if (options_.config.identity_prior > 0 && batch.prior_displacement.empty())
+      return absl::InvalidArgumentError(
+          "batch: the model has an identity prior; prior_displacement is "
+          "empty");
     const int64_t codes = options_.config.vertex_codes;
     if (codes == 0) return absl::OkStatus();
     if (batch.template_vertex.empty())
@@ -214,6 +224,14 @@ class TorchLearner : public Learner {
             .to(device_);
     return net->VertexCodes(index, torch::ones({b.samples, b.vertices, 1},
                                                torch::TensorOptions(device_)));
+  }
+
+  // [B, N, 3] prior displacements (undefined without an identity prior).
+  torch::Tensor Prior(const Batch& b) {
+    if (options_.config.identity_prior == 0) return {};
+    return torch::from_blob(const_cast<float*>(b.prior_displacement.data()),
+                            {b.samples, b.vertices, 3}, torch::kFloat32)
+        .to(device_);
   }
 
   std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> ToTensors(

@@ -22,6 +22,9 @@ namespace nfdt::nn {
 //   target_displacement samples * vertices * 3, (S_P - S0) / ds (normalised)
 //   template_vertex    samples * vertices, each token's template vertex
 //                      (needed with ModelConfig::vertex_codes, else empty)
+//   prior_displacement samples * vertices * 3, the identity prior's
+//                      displacement / ds (needed with ModelConfig::
+//                      identity_prior, else empty)
 struct Batch {
   int samples = 0;
   int vertices = 0;
@@ -29,6 +32,7 @@ struct Batch {
   std::vector<float> target_features;
   std::vector<float> target_displacement;
   std::vector<int64_t> template_vertex;
+  std::vector<float> prior_displacement;
 
   absl::Status Validate() const;
 };

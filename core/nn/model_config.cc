@@ -44,6 +44,10 @@ absl::Status ModelConfig::Validate() const {
     return bad("identity_rank", "needs linear_map and identity_code");
   if (vertex_codes < 0 || vertex_codes > 10'000'000)
     return bad("vertex_codes", "must be in [0, 10000000]");
+  if (identity_prior < 0 || identity_prior > 1024)
+    return bad("identity_prior", "must be in [0, 1024]");
+  if (identity_prior > 0 && !delta_skip)
+    return bad("identity_prior", "needs delta_skip");
   return absl::OkStatus();
 }
 
@@ -58,7 +62,7 @@ std::string ModelConfig::Serialize() const {
       "inducing=%d\nquery_chunk=%d\ndelta_skip=%d\n"
       "displacement_scale_mm=%.17g\nposition_scale_mm=%.17g\n"
       "center_mm=%.17g,%.17g,%.17g\ncorrection_gate_mm=%.17g\n"
-      "position_bands=%d\n%s%s%s%s",
+      "position_bands=%d\n%s%s%s%s%s",
       width, blocks, heads, mlp_ratio, attention, inducing, query_chunk,
       delta_skip ? 1 : 0, displacement_scale_mm, position_scale_mm,
       center_mm[0], center_mm[1], center_mm[2], correction_gate_mm,
@@ -69,8 +73,9 @@ std::string ModelConfig::Serialize() const {
       identity_code ? "identity_code=1\n" : "",
       identity_rank > 0 ? absl::StrCat("identity_rank=", identity_rank, "\n")
                         : "",
-      vertex_codes > 0 ? absl::StrCat("vertex_codes=", vertex_codes, "\n")
-                       : "");
+      vertex_codes > 0 ? absl::StrCat("vertex_codes=", vertex_codes, "\n") : "",
+      identity_prior > 0 ? absl::StrCat("identity_prior=", identity_prior, "\n")
+                         : "");
 }
 
 absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
@@ -133,6 +138,8 @@ absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
       s = to_int(&c.identity_rank);
     } else if (key == "vertex_codes") {  // absent in older files: 0
       s = to_int(&c.vertex_codes);
+    } else if (key == "identity_prior") {  // absent in older files: 0
+      s = to_int(&c.identity_prior);
     } else if (key == "center_mm") {
       std::vector<std::string> xyz = absl::StrSplit(value, ',');
       if (xyz.size() != 3)

@@ -74,6 +74,13 @@ struct ModelConfig {
   // can hold that. A target of another topology reads the table at its
   // correspondence (barycentric weights of a template triangle).
   int vertex_codes = 0;
+  // With delta_skip: the rank K of the model's identity prior (core/nn/
+  // identity_prior.h), a per-vertex map linear in the template displacement
+  // and in K principal-component coordinates of the target's neutral,
+  // fitted in closed form by the trainer; the network's correction is added
+  // to its prediction instead of to delta transfer (an untrained network is
+  // the prior). The model file holds the prior. 0 = off (older files).
+  int identity_prior = 0;
   // Positions enter the encoders with sin/cos(2^k pi p) for k < bands of the
   // normalised position p (a Fourier encoding: an MLP over raw coordinates
   // only draws smooth fields; the corrections are local, a few mm wide).
@@ -90,8 +97,8 @@ struct ModelConfig {
   std::string AttentionLabel() const;
 
   // One "key=value" line per field (linear_map, identity_code,
-  // identity_rank and vertex_codes only when on); Parse accepts exactly that
-  // text (unknown keys are an error naming the key).
+  // identity_rank, vertex_codes and identity_prior only when on); Parse accepts
+  // exactly that text (unknown keys are an error naming the key).
   std::string Serialize() const;
   static absl::StatusOr<ModelConfig> Parse(const std::string& text);
 };

@@ -154,6 +154,48 @@ absl::StatusOr<std::vector<int32_t>> GetInts(
   return v;
 }
 
+// The identity prior's entries (ModelFile::prior), shapes checked against
+// the template's vertex count and the config's rank.
+absl::Status GetPrior(const std::map<std::string, Entry>& entries,
+                      const std::string& source, int vertices, int rank,
+                      IdentityPrior* prior) {
+  auto floats = [&](const std::string& name, int64_t rows, int64_t cols,
+                    float* out) -> absl::Status {
+    auto it = entries.find(name);
+    if (it == entries.end())
+      return absl::DataLossError(absl::StrCat(source, ": missing entry '", name,
+                                              "' (the config has an identity "
+                                              "prior)"));
+    const Entry& e = it->second;
+    const std::vector<int64_t> want = cols > 0
+                                          ? std::vector<int64_t>{rows, cols}
+                                          : std::vector<int64_t>{rows};
+    if (e.kind != kFloat32 || e.dims != want)
+      return absl::DataLossError(absl::StrCat(
+          source, ": entry '", name, "' is not a float32 array of shape ", rows,
+          cols > 0 ? absl::StrCat(" by ", cols) : std::string()));
+    std::memcpy(out, e.data.data(), e.data.size());
+    return absl::OkStatus();
+  };
+  prior->mean.resize(3 * vertices);
+  prior->directions.resize(rank, 3 * vertices);
+  prior->sd.resize(rank);
+  prior->maps.resize(vertices, (rank + 1) * 9);
+  NFDT_RETURN_IF_ERROR(
+      floats("prior/mean", 3 * vertices, 0, prior->mean.data()));
+  NFDT_RETURN_IF_ERROR(
+      floats("prior/directions", rank, 3 * vertices, prior->directions.data()));
+  NFDT_RETURN_IF_ERROR(floats("prior/sd", rank, 0, prior->sd.data()));
+  NFDT_RETURN_IF_ERROR(
+      floats("prior/maps", vertices, (rank + 1) * 9, prior->maps.data()));
+  NFDT_RETURN_IF_ERROR(
+      floats("prior/residual_mm2", 1, 0, &prior->residual_mm2));
+  absl::Status valid = prior->Validate(vertices, rank);
+  if (!valid.ok())
+    return absl::DataLossError(absl::StrCat(source, ": ", valid.message()));
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 std::string WeightsId(const std::vector<WeightTensor>& weights) {
@@ -190,6 +232,20 @@ std::string SerializeModelFile(const ModelFile& model) {
   for (const WeightTensor& w : model.weights) {
     PutEntry(&payload, "weight/" + w.name, kFloat32, w.shape, w.values.data(),
              w.values.size() * sizeof(float));
+  }
+  if (model.config.identity_prior > 0) {
+    const IdentityPrior& p = model.prior;
+    PutEntry(&payload, "prior/mean", kFloat32, {p.mean.size()}, p.mean.data(),
+             p.mean.size() * sizeof(float));
+    PutEntry(&payload, "prior/directions", kFloat32,
+             {p.directions.rows(), p.directions.cols()}, p.directions.data(),
+             p.directions.size() * sizeof(float));
+    PutEntry(&payload, "prior/sd", kFloat32, {p.sd.size()}, p.sd.data(),
+             p.sd.size() * sizeof(float));
+    PutEntry(&payload, "prior/maps", kFloat32, {p.maps.rows(), p.maps.cols()},
+             p.maps.data(), p.maps.size() * sizeof(float));
+    PutEntry(&payload, "prior/residual_mm2", kFloat32, {1}, &p.residual_mm2,
+             sizeof(float));
   }
   for (const auto& [name, blob] : model.extra) {
     PutEntry(&payload, "extra/" + name, kBytes, {}, blob.data(), blob.size());
@@ -331,6 +387,10 @@ absl::StatusOr<ModelFile> ParseModelFile(const std::string& bytes,
     std::memcpy(w.values.data(), e.data.data(), e.data.size());
     model.weights.push_back(std::move(w));
   }
+  if (model.config.identity_prior > 0) {
+    NFDT_RETURN_IF_ERROR(GetPrior(entries, source, neutral.num_vertices(),
+                                  model.config.identity_prior, &model.prior));
+  }
   for (auto& [key, e] : entries) {
     if (key.rfind("extra/", 0) == 0)
       model.extra[key.substr(6)] = std::move(e.data);
@@ -349,6 +409,13 @@ absl::Status WriteModelFile(const std::string& path, const ModelFile& model) {
       model.template_topology)
     return absl::InvalidArgumentError(absl::StrCat(
         path, ": template_topology does not match the template neutral"));
+  if (model.config.identity_prior > 0) {
+    absl::Status prior = model.prior.Validate(neutral.num_vertices(),
+                                              model.config.identity_prior);
+    if (!prior.ok())
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, ": ", prior.message()));
+  }
   return WriteFileAtomically(path, SerializeModelFile(model));
 }
 

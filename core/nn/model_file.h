@@ -19,6 +19,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
+#include "core/nn/identity_prior.h"
 #include "core/nn/model_config.h"
 
 namespace nfdt::nn {
@@ -47,6 +48,9 @@ struct ModelFile {
   uint64_t template_topology = 0;  // TopologyHash of the template neutral
   Provenance provenance;
   std::vector<WeightTensor> weights;
+  // config.identity_prior > 0 only: the closed-form part ahead of the
+  // network, fitted for this template (entries "prior/...").
+  IdentityPrior prior;
   std::map<std::string, std::string> extra;  // named byte blobs (checkpoints)
 };
 

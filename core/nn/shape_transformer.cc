@@ -208,7 +208,8 @@ torch::Tensor ShapeTransformerImpl::EncodeTarget(
 }
 
 torch::Tensor ShapeTransformerImpl::Decode(
-    const torch::Tensor& template_features, const torch::Tensor& target_code) {
+    const torch::Tensor& template_features, const torch::Tensor& target_code,
+    const torch::Tensor& prior) {
   const int64_t d = config.width, rank = config.identity_rank;
   torch::Tensor x = template_mlp->forward(WithPositionBands(
                         template_features, config.position_bands)) +
@@ -225,7 +226,12 @@ torch::Tensor ShapeTransformerImpl::Decode(
         delta.norm(2, -1, /*keepdim=*/true) * config.displacement_scale_mm;
     correction = correction * (1 - torch::exp(-moved / gate_mm));
   }
-  torch::Tensor displacement = delta + correction;
+  TORCH_CHECK(config.identity_prior == 0 ||
+                  (prior.defined() && prior.sizes() == delta.sizes()),
+              "the model has an identity prior; its displacement [B, N, 3] "
+              "is missing or mis-shaped");
+  torch::Tensor displacement =
+      (config.identity_prior > 0 ? prior : delta) + correction;
   if (config.linear_map) {
     // M d per vertex: [B, N, 3, 3] x [B, N, 3, 1]. Zero where d is, so the
     // gate is not needed on it.
@@ -268,8 +274,9 @@ double ForwardFlops(const ModelConfig& c, int64_t n) {
                                     2 * IdentityCodeSize(c) * c.identity_rank
                               : 0;
   const double vertex_codes = c.vertex_codes > 0 ? nn * d : 0;
+  const double prior = c.identity_prior > 0 ? 2 * nn * 9 : 0;  // d + A d
   return nn * encoders + c.blocks * per_block + output + identity +
-         vertex_codes;
+         vertex_codes + prior;
 }
 
 double MeasureMatmulGflops(int n, int repeats) {

@@ -83,14 +83,19 @@ class ShapeTransformerImpl : public torch::nn::Module {
   torch::Tensor VertexCodes(const torch::Tensor& corners,
                             const torch::Tensor& weights);
   // template_features: [B, N, 6]; target_code: [B or 1, N, D]. Returns the
-  // normalised target displacement [B, N, 3].
+  // normalised target displacement [B, N, 3]. prior: [B, N, 3], the identity
+  // prior's normalised displacement (identity_prior.h), which the
+  // correction is added to instead of delta transfer; needed with
+  // config.identity_prior, ignored without.
   torch::Tensor Decode(const torch::Tensor& template_features,
-                       const torch::Tensor& target_code);
+                       const torch::Tensor& target_code,
+                       const torch::Tensor& prior = {});
   torch::Tensor forward(const torch::Tensor& template_features,
                         const torch::Tensor& target_features,
-                        const torch::Tensor& vertex_code = {}) {
-    return Decode(template_features,
-                  EncodeTarget(target_features, vertex_code));
+                        const torch::Tensor& vertex_code = {},
+                        const torch::Tensor& prior = {}) {
+    return Decode(template_features, EncodeTarget(target_features, vertex_code),
+                  prior);
   }
 
   ModelConfig config;

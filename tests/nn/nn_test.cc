@@ -10,6 +10,7 @@
 #include "core/geometry/correspondence.h"
 #include "core/nn/engine.h"
 #include "core/nn/features.h"
+#include "core/nn/identity_prior.h"
 #include "core/nn/learner.h"
 #include "core/nn/model_file.h"
 #include "gtest/gtest.h"
@@ -765,6 +766,75 @@ TEST_F(EngineTest, VertexCodesMoveTheirOwnVertexAndFollowTheCorrespondence) {
               StatusIs(absl::StatusCode::kInvalidArgument,
                        HasSubstr("vertex_codes 63 is not the template's "
                                  "vertex count 64")));
+}
+
+// People on the engine's grid whose motion is the template's scaled by a
+// gain that grows with their bump: an identity prior of rank 1 holds that
+// exactly.
+double BumpGain(double bump) { return 0.6 + 0.05 * bump; }
+
+TEST_F(EngineTest, IdentityPriorIsTheUntrainedPredictionOnAnyTopology) {
+  std::vector<PositionsF> neutrals, sides, expressions;
+  const std::vector<double> bumps = {4, 8, 12, 16, 20, 24};
+  for (double bump : bumps) {
+    const Mesh s0 = GridPatch(8, bump);
+    neutrals.push_back(s0.positions.cast<float>());
+    for (double a : {-4.0, 2.0, 5.0}) {
+      sides.push_back(
+          (rig_.neutral.positions + Expression(rig_.neutral.positions, a))
+              .cast<float>());
+      expressions.push_back(
+          (s0.positions + Expression(s0.positions, a) * BumpGain(bump))
+              .cast<float>());
+    }
+  }
+  IdentityPriorData data;
+  data.template_neutral = rig_.neutral.positions.cast<float>();
+  for (const PositionsF& n : neutrals) data.neutrals.push_back(&n);
+  for (size_t s = 0; s < sides.size(); ++s)
+    data.samples.push_back(
+        {static_cast<int>(s / 3), &sides[s], &expressions[s]});
+  IdentityPriorOptions po;
+  po.rank = 1;
+  po.ridge_mm2 = 1e-6;
+  ASSERT_OK_AND_ASSIGN(IdentityPrior prior,
+                       IdentityPrior::Fit(data, po, nullptr));
+
+  ModelConfig c = TinyConfig();
+  c.delta_skip = true;
+  c.identity_prior = 1;
+  ASSERT_OK_AND_ASSIGN(ModelFile m, UntrainedModel(c, rig_));
+  const std::string path = TempPath("engine_prior.nfdt");
+  EXPECT_THAT(WriteModelFile(path, m),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("identity prior: mean")));
+  m.prior = prior;
+  ASSERT_OK(WriteModelFile(path, m));
+  ASSERT_OK_AND_ASSIGN(ModelFile back, ReadModelFile(path));
+  EXPECT_EQ(back.prior.maps, prior.maps);
+  EXPECT_EQ(back.prior.directions, prior.directions);
+  EXPECT_EQ(back.prior.residual_mm2, prior.residual_mm2);
+  ASSERT_OK_AND_ASSIGN(auto engine, Engine::Load(path, {}));
+
+  // A new person between the training bumps, on the template's topology and
+  // on a finer grid: the untrained model moves them at their own gain.
+  const double bump = 14;
+  const Positions frame = rig_.shapes[0].positions;  // Expression(, 5)
+  for (int n : {8, 13}) {
+    const Mesh target = GridPatch(n, bump);
+    ASSERT_OK_AND_ASSIGN(std::string id, engine->RegisterTarget(target));
+    ASSERT_OK_AND_ASSIGN(auto out, engine->Transfer(id, {frame}));
+    const Positions truth = Expression(target.positions, 5) * BumpGain(bump);
+    const double error = (out[0] - truth).rowwise().norm().mean();
+    const double delta =
+        (Expression(target.positions, 5) - truth).rowwise().norm().mean();
+    std::printf("%d x %d grid: prior %.4f mm, delta transfer %.4f mm\n", n, n,
+                error, delta);
+    EXPECT_LT(error, (n == 8 ? 0.01 : 0.3) * delta);
+  }
+  c.delta_skip = false;
+  EXPECT_THAT(c.Validate(), StatusIs(absl::StatusCode::kInvalidArgument,
+                                     HasSubstr("identity_prior needs")));
 }
 
 TEST(LearnerTest, VertexCodesNeedEachTokensTemplateVertex) {

@@ -546,6 +546,66 @@ TEST(TrainerTest, VertexCodesLearnDetailOfOneVertex) {
                                  "vertex count 36")));
 }
 
+TEST(TrainerTest, IdentityPriorLearnsAPersonsGainInClosedForm) {
+  // The prompt dataset: each person's gain follows from their bump, which is
+  // the one way their neutrals differ. On the consensus template side an
+  // identity prior of rank 1 holds that before any gradient step; without
+  // it the untrained model is delta transfer.
+  const std::string data = MakePromptDataset("prior");
+  TrainerOptions plain = PromptLearning(data, "noprior.nfdt", true);
+  plain.epochs = 0;
+  TrainerOptions prior = plain;
+  prior.output_path = std::string(::testing::TempDir()) + "/prior.nfdt";
+  prior.model.identity_prior = 1;
+  ASSERT_OK(Train(plain).status());
+  ASSERT_OK_AND_ASSIGN(TrainerSummary s, Train(prior));
+  std::printf("%s\n", s.BriefReport().c_str());
+  EXPECT_EQ(s.prior_rank, 1);
+  EXPECT_GT(s.prior_explained_variance, 0.999);
+  EXPECT_LT(s.prior_error_mm, 0.05 * s.prior_delta_error_mm);
+  EXPECT_LT(s.initial_validation_error_mm,
+            0.1 * HeldOutError(plain.output_path, MeanTrainingGain()));
+  EXPECT_NE(s.BriefReport().find("identity prior of rank 1"),
+            std::string::npos);
+  const double e_plain = HeldOutError(plain.output_path, MeanTrainingGain());
+  const double e_prior = HeldOutError(prior.output_path, MeanTrainingGain());
+  std::printf(
+      "held-out error, untrained: delta transfer %.3f mm, identity "
+      "prior %.4f mm\n",
+      e_plain, e_prior);
+  EXPECT_LT(e_prior, 0.05 * e_plain);
+  ASSERT_OK_AND_ASSIGN(nn::ModelFile m, nn::ReadModelFile(prior.output_path));
+  EXPECT_EQ(m.config.identity_prior, 1);
+  EXPECT_EQ(m.prior.rank(), 1);
+
+  // Training on top of it, then resuming: the refitted prior is the same.
+  TrainerOptions trained = prior;
+  trained.epochs = 4;
+  ASSERT_OK(Interrupt(&trained, 2).status());
+  ASSERT_OK(Train(trained).status());
+  const std::string resumed = WrittenWeightsId(trained);
+  TrainerOptions straight = trained;
+  straight.resume = false;
+  straight.output_path += ".straight";
+  straight.checkpoint_path = straight.output_path + ".ckpt";
+  ASSERT_OK(Train(straight).status());
+  EXPECT_EQ(WrittenWeightsId(straight), resumed);
+  ASSERT_OK_AND_ASSIGN(nn::ModelFile a, nn::ReadModelFile(trained.output_path));
+  ASSERT_OK_AND_ASSIGN(nn::ModelFile b,
+                       nn::ReadModelFile(straight.output_path));
+  EXPECT_EQ(a.prior.maps, b.prior.maps);
+
+  TrainerOptions bad = prior;
+  bad.model.identity_prior = 6;  // 6 training people
+  EXPECT_THAT(Train(bad),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("rank 6 needs more than 6 training people")));
+  bad.model.identity_prior = 1;
+  bad.identity_prior_ridge_mm2 = 0;
+  EXPECT_THAT(Train(bad), StatusIs(absl::StatusCode::kInvalidArgument,
+                                   HasSubstr("identity_prior_ridge_mm2")));
+}
+
 TEST(TrainerTest, ZeroEpochsWritesUntrainedModelAndErrorsAreClear) {
   const std::string data = MakeDataset("zero");
   TrainerOptions o = Tiny(data, "zero.nfdt");

@@ -90,6 +90,13 @@ int RunTrain(const std::vector<std::string>& args) {
   flags.Bool("vertex-codes", &o.vertex_codes,
              "add a learned code per template vertex to the target tokens "
              "(detail finer than the position bands draw)");
+  flags.Int("identity-prior", &o.model.identity_prior,
+            "with --delta-skip: fit a closed-form identity prior of this rank "
+            "(principal components of the training neutrals; a per-vertex "
+            "map linear in them) before training; the network corrects it "
+            "(0: off)");
+  flags.Double("identity-prior-ridge", &o.identity_prior_ridge_mm2,
+               "ridge penalty of the identity prior's fit, mm^2 per sample");
   flags.Double("displacement-scale", &o.model.displacement_scale_mm,
                "input/output displacement unit, mm");
   flags.Double("position-scale", &o.model.position_scale_mm,

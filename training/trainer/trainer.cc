@@ -20,6 +20,7 @@
 #include "core/datagen/dataset.h"
 #include "core/io/image_io.h"
 #include "core/nn/features.h"
+#include "core/nn/identity_prior.h"
 #include "core/nn/learner.h"
 #include "core/nn/model_file.h"
 #include "training/trainer/plot.h"
@@ -46,6 +47,9 @@ absl::Status TrainerOptions::Validate() const {
     return bad("consensus_min_subjects must be >= 2");
   if (!prompt_sheet.empty() && !(consensus_fraction > 0))
     return bad("a prompt sheet needs consensus_fraction > 0");
+  if (!(identity_prior_ridge_mm2 > 0) ||
+      !std::isfinite(identity_prior_ridge_mm2))
+    return bad("identity_prior_ridge_mm2 must be finite and > 0");
   if (!(learning_rate > 0)) return bad("learning_rate must be > 0");
   if (final_learning_rate_fraction < 0 || final_learning_rate_fraction > 1)
     return bad("final_learning_rate_fraction must be in [0, 1]");
@@ -76,6 +80,13 @@ std::string TrainerSummary::BriefReport() const {
       absl::StrAppendFormat(&report, ", validation with own T* %.3f mm",
                             history.back().validation_own_mm);
   }
+  if (prior_rank > 0)
+    absl::StrAppendFormat(
+        &report,
+        "; identity prior of rank %d (%.1f%% of the neutrals' variance) "
+        "fitted in %.1fs: training samples at %.3f mm, delta transfer %.3f mm",
+        prior_rank, 100 * prior_explained_variance, prior_seconds,
+        prior_error_mm, prior_delta_error_mm);
   return report;
 }
 
@@ -92,6 +103,9 @@ struct Samples {
   };
   std::vector<Item> items;            // in dataset sample order
   std::vector<PositionsF> consensus;  // per prompt name, #Vt by 3 mm
+  // With an identity prior: per shard, its map at every template vertex for
+  // the shard's person and for the person mirrored (mirror_fraction only).
+  std::vector<nn::VertexMaps> prior_maps, mirrored_prior_maps;
 };
 
 // Fills consensus and Item::consensus (TrainerOptions::consensus_fraction):
@@ -272,6 +286,16 @@ void AddToBatch(const nn::ModelConfig& config, const PositionsF& t0,
     batch->template_vertex.insert(batch->template_vertex.end(),
                                   vertices.begin(), vertices.end());
   const float inv = static_cast<float>(1.0 / config.displacement_scale_mm);
+  if (config.identity_prior > 0) {
+    const nn::VertexMaps& all = mirror == nullptr
+                                    ? samples.prior_maps[item.shard]
+                                    : samples.mirrored_prior_maps[item.shard];
+    nn::VertexMaps maps(n, 9);
+    for (int i = 0; i < n; ++i) maps.row(i) = all.row(vertices[i]);
+    const PositionsF prior = nn::PriorDisplacement(tss - t0s, maps) * inv;
+    batch->prior_displacement.insert(batch->prior_displacement.end(),
+                                     prior.data(), prior.data() + prior.size());
+  }
   for (int i = 0; i < n; ++i)
     for (int k = 0; k < 3; ++k)
       batch->target_displacement.push_back(ds(i, k) * inv);
@@ -290,6 +314,64 @@ std::vector<int> VertexSubset(int total, int count, std::mt19937_64& rng) {
   all.resize(count);
   std::sort(all.begin(), all.end());
   return all;
+}
+
+// Fits the identity prior (ModelConfig::identity_prior) on the training
+// split: each training subject one person, each training sample with the
+// template side the network trains on most (its prompt's consensus when
+// consensus training is on and it has one, else its own T*); then fills
+// Samples::prior_maps for every shard (and the mirrored people's with a
+// mirror map).
+absl::StatusOr<nn::IdentityPrior> FitPrior(
+    const TrainerOptions& o, const DatasetReader& reader, const PositionsF& t0,
+    const std::vector<int>& mirror, Samples* samples, TrainerSummary* summary) {
+  nn::IdentityPriorData data;
+  data.template_neutral = t0;
+  std::map<int, int> person_of_shard;
+  for (int shard = 0; shard < reader.num_shards(); ++shard) {
+    if (reader.shards()[shard].split != "train") continue;
+    person_of_shard[shard] = static_cast<int>(data.neutrals.size());
+    data.neutrals.push_back(&samples->neutrals[shard]);
+  }
+  for (const Samples::Item& item : samples->items) {
+    auto it = person_of_shard.find(item.shard);
+    if (it == person_of_shard.end()) continue;
+    const bool consensus = o.consensus_fraction > 0 && item.consensus >= 0;
+    data.samples.push_back({it->second,
+                            consensus ? &samples->consensus[item.consensus]
+                                      : &item.template_expression,
+                            &item.subject_expression});
+  }
+  nn::IdentityPriorOptions po;
+  po.rank = o.model.identity_prior;
+  po.ridge_mm2 = o.identity_prior_ridge_mm2;
+  po.threads = o.threads;
+  nn::IdentityPriorSummary ps;
+  absl::StatusOr<nn::IdentityPrior> prior =
+      nn::IdentityPrior::Fit(data, po, &ps);
+  if (!prior.ok())
+    return absl::Status(
+        prior.status().code(),
+        absl::StrCat(o.dataset_dir, ": ", prior.status().message()));
+  summary->prior_rank = ps.rank;
+  summary->prior_explained_variance = ps.explained_variance;
+  summary->prior_error_mm = ps.prior_error_mm;
+  summary->prior_delta_error_mm = ps.delta_error_mm;
+  summary->prior_seconds = ps.seconds;
+  const int shards = reader.num_shards();
+  samples->prior_maps.resize(shards);
+  if (!mirror.empty()) samples->mirrored_prior_maps.resize(shards);
+  const Eigen::RowVector3f flip(-1, 1, 1);
+  for (int shard = 0; shard < shards; ++shard) {
+    const PositionsF offsets = samples->neutrals[shard] - t0;
+    samples->prior_maps[shard] = prior->Maps(prior->Code(offsets));
+    if (mirror.empty()) continue;
+    PositionsF mirrored(offsets.rows(), 3);
+    for (int v = 0; v < offsets.rows(); ++v)
+      mirrored.row(v) = offsets.row(mirror[v]).cwiseProduct(flip);
+    samples->mirrored_prior_maps[shard] = prior->Maps(prior->Code(mirrored));
+  }
+  return prior;
 }
 
 double LearningRate(const TrainerOptions& o, long long step, long long total) {
@@ -342,6 +424,9 @@ std::vector<std::pair<std::string, std::string>> ScheduleOptions(
   if (o.weight_average_decay > 0)
     options.push_back(
         {"weight_average_decay", absl::StrCat(o.weight_average_decay)});
+  if (o.model.identity_prior > 0)
+    options.push_back(
+        {"identity_prior_ridge_mm2", absl::StrCat(o.identity_prior_ridge_mm2)});
   if (!o.prompt_sheet.empty()) {
     Hasher h;
     for (const Prompt& p : o.prompt_sheet) {
@@ -519,6 +604,12 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
     mirror_map = *std::move(map);
   }
 
+  nn::IdentityPrior prior;
+  if (o.model.identity_prior > 0) {
+    NFDT_ASSIGN_OR_RETURN(
+        prior, FitPrior(o, reader, t0, mirror_map, &samples, &summary));
+  }
+
   summary.train_samples = static_cast<int>(train.size());
   summary.heldout_samples = static_cast<int>(heldout.size());
   for (const ShardInfo& s : reader.shards())
@@ -541,6 +632,7 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
   model.config = o.model;
   model.template_rig = o.template_rig;
   model.template_topology = reader.template_topology();
+  model.prior = std::move(prior);
   model.provenance.build = NFDT_BUILD_ID;
   model.provenance.dataset_hash = HashToHex(reader.dataset_hash());
   model.provenance.train_samples = static_cast<long long>(train.size());

@@ -69,6 +69,12 @@ struct TrainerOptions {
   // vertex's mirror image within a median edge of a template vertex,
   // the map its own inverse); FAILED_PRECONDITION otherwise.
   double mirror_fraction = 0;
+  // With model.identity_prior > 0 (the rank K): the ridge penalty of its
+  // closed-form fit, mm^2 per training sample (nn::IdentityPriorOptions).
+  // The prior is fitted on the training split before the first step (and
+  // again, identically, on --resume), each sample with the template side
+  // the network sees most: its consensus when consensus training is on.
+  double identity_prior_ridge_mm2 = 0.01;
   double learning_rate = 1e-3;
   double final_learning_rate_fraction = 0.05;  // cosine decay to lr * this
   int warmup_steps = 100;
@@ -124,6 +130,13 @@ struct TrainerSummary {
   double final_validation_error_mm = -1;
   double seconds = 0;
   double samples_per_second = 0;
+  // The identity prior's fit (rank 0: none): the neutrals' variance its
+  // components hold, and the mean per-vertex error over the training
+  // samples of the prior and of delta transfer, millimetres.
+  int prior_rank = 0;
+  double prior_explained_variance = 0;
+  double prior_error_mm = 0, prior_delta_error_mm = 0;
+  double prior_seconds = 0;
   std::vector<EpochRecord> history;
   std::string BriefReport() const;
 };

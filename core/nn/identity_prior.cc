@@ -1,0 +1,265 @@
+#include "core/nn/identity_prior.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "Eigen/Cholesky"
+#include "Eigen/Eigenvalues"
+#include "absl/strings/str_cat.h"
+#include "core/base/parallel.h"
+
+namespace nfdt::nn {
+
+absl::Status IdentityPriorOptions::Validate() const {
+  if (rank < 1)
+    return absl::InvalidArgumentError("identity prior: rank must be >= 1");
+  if (!(ridge_mm2 > 0) || !std::isfinite(ridge_mm2))
+    return absl::InvalidArgumentError(
+        "identity prior: ridge_mm2 must be finite and > 0");
+  if (threads < 0)
+    return absl::InvalidArgumentError("identity prior: threads must be >= 0");
+  return absl::OkStatus();
+}
+
+absl::Status IdentityPrior::Validate(int v, int k) const {
+  auto bad = [](const std::string& what) {
+    return absl::InvalidArgumentError("identity prior: " + what);
+  };
+  if (mean.size() != 3 * v)
+    return bad(absl::StrCat("mean has ", mean.size(), " values, expected ",
+                            3 * v, " (3 per template vertex)"));
+  if (directions.rows() != k || directions.cols() != 3 * v)
+    return bad(absl::StrCat("directions are ", directions.rows(), " by ",
+                            directions.cols(), ", expected ", k, " by ",
+                            3 * v));
+  if (sd.size() != k)
+    return bad(absl::StrCat("sd has ", sd.size(), " values, expected ", k));
+  if (maps.rows() != v || maps.cols() != (k + 1) * 9)
+    return bad(absl::StrCat("maps are ", maps.rows(), " by ", maps.cols(),
+                            ", expected ", v, " by ", (k + 1) * 9));
+  if (!mean.allFinite() || !directions.allFinite() || !maps.allFinite())
+    return bad("a value is not finite");
+  if (!(sd.array() > 0).all() || !sd.allFinite())
+    return bad("sd must be finite and > 0");
+  if (!(residual_mm2 > 0) || !std::isfinite(residual_mm2))
+    return bad("residual_mm2 must be finite and > 0");
+  return absl::OkStatus();
+}
+
+Eigen::VectorXf IdentityPrior::Code(const PositionsF& offsets) const {
+  const Eigen::Map<const Eigen::VectorXf> o(offsets.data(), offsets.size());
+  return ((directions * (o - mean)).array() / sd.array()).matrix();
+}
+
+absl::StatusOr<Eigen::VectorXf> IdentityPrior::CodeThrough(
+    const Correspondence& c, const Positions& offsets) const {
+  const int n = c.num_target_vertices();
+  if (offsets.rows() != n)
+    return absl::InvalidArgumentError(
+        absl::StrCat("identity prior: ", offsets.rows(), " offsets for ", n,
+                     " corresponding vertices"));
+  const int k = rank();
+  // Rows (token, axis) of E z = b, each weighted by sqrt(coverage).
+  Eigen::MatrixXd e = Eigen::MatrixXd::Zero(3 * n, k);
+  Eigen::VectorXd b(3 * n);
+  for (int j = 0; j < n; ++j) {
+    const double w = c.coverage.size() == n ? std::sqrt(c.coverage[j]) : 1.0;
+    for (int a = 0; a < 3; ++a) {
+      double m = 0;
+      for (int corner = 0; corner < 3; ++corner) {
+        const int vertex = c.template_triangles(c.triangle[j], corner);
+        const double weight = c.barycentric(j, corner);
+        m += weight * mean[3 * vertex + a];
+        e.row(3 * j + a) += weight * directions.col(3 * vertex + a)
+                                         .cast<double>()
+                                         .cwiseProduct(sd.cast<double>())
+                                         .transpose();
+      }
+      e.row(3 * j + a) *= w;
+      b[3 * j + a] = w * (offsets(j, a) - m);
+    }
+  }
+  Eigen::MatrixXd normal = e.transpose() * e;
+  normal.diagonal().array() += residual_mm2;
+  return normal.llt().solve(e.transpose() * b).cast<float>();
+}
+
+VertexMaps IdentityPrior::Maps(const Eigen::VectorXf& code) const {
+  const int v = vertices(), k = rank();
+  VertexMaps out(v, 9);
+  for (int i = 0; i < v; ++i) {
+    Eigen::Matrix<float, 1, 9> a = maps.row(i).segment<9>(0);
+    for (int j = 0; j < k; ++j)
+      a += code[j] * maps.row(i).segment<9>(9 * (j + 1));
+    out.row(i) = a;
+  }
+  return out;
+}
+
+absl::StatusOr<IdentityPrior> IdentityPrior::Fit(
+    const IdentityPriorData& data, const IdentityPriorOptions& options,
+    IdentityPriorSummary* summary) {
+  const auto start = std::chrono::steady_clock::now();
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  const int nv = static_cast<int>(data.template_neutral.rows());
+  const int people = static_cast<int>(data.neutrals.size());
+  const int k = options.rank;
+  auto bad = [](const std::string& what) {
+    return absl::InvalidArgumentError("identity prior: " + what);
+  };
+  if (nv < 1) return bad("the template neutral is empty");
+  if (people <= k)
+    return bad(absl::StrCat("rank ", k, " needs more than ", k,
+                            " training people, the data has ", people));
+  for (int p = 0; p < people; ++p)
+    if (data.neutrals[p] == nullptr || data.neutrals[p]->rows() != nv)
+      return bad(absl::StrCat("person ", p, "'s neutral does not have the ", nv,
+                              " template vertices"));
+  std::vector<std::vector<int>> by_person(people);
+  for (size_t s = 0; s < data.samples.size(); ++s) {
+    const IdentityPriorData::Sample& x = data.samples[s];
+    if (x.person < 0 || x.person >= people || x.template_side == nullptr ||
+        x.expression == nullptr || x.template_side->rows() != nv ||
+        x.expression->rows() != nv)
+      return bad(absl::StrCat("sample ", s,
+                              " names no person or has the wrong vertex "
+                              "count"));
+    by_person[x.person].push_back(static_cast<int>(s));
+  }
+  if (data.samples.empty()) return bad("no samples");
+
+  // Principal components of the offsets S0 - T0 through the people's Gram
+  // matrix (people << 3V).
+  IdentityPrior prior;
+  const Eigen::Map<const Eigen::VectorXf> t0(data.template_neutral.data(),
+                                             3 * nv);
+  Eigen::MatrixXd x(people, 3 * nv);
+  for (int p = 0; p < people; ++p)
+    x.row(p) =
+        (Eigen::Map<const Eigen::VectorXf>(data.neutrals[p]->data(), 3 * nv) -
+         t0)
+            .cast<double>()
+            .transpose();
+  const Eigen::RowVectorXd mean = x.colwise().mean();
+  x.rowwise() -= mean;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(x * x.transpose());
+  const Eigen::VectorXd values = eigen.eigenvalues().reverse();  // descending
+  const double total = values.sum();
+  if (!(total > 0)) return bad("the training neutrals do not vary");
+  if (values[k - 1] <= 1e-9 * total)
+    return bad(absl::StrCat("rank ", k, " exceeds the training neutrals' ",
+                            "variation (component ", k, " has no variance)"));
+  prior.mean = mean.transpose().cast<float>();
+  prior.directions.resize(k, 3 * nv);
+  prior.sd.resize(k);
+  for (int j = 0; j < k; ++j) {
+    const double singular = std::sqrt(values[j]);
+    const Eigen::VectorXd u = eigen.eigenvectors().col(people - 1 - j);
+    prior.directions.row(j) = (u.transpose() * x / singular).cast<float>();
+    prior.sd[j] = static_cast<float>(singular / std::sqrt(people));
+  }
+  const double kept = values.head(k).sum();
+  prior.residual_mm2 = static_cast<float>(
+      std::max(1e-6, (total - kept) / (static_cast<double>(people) * 3 * nv)));
+
+  // u_p = [1, z_p] per person.
+  Eigen::MatrixXd u(people, k + 1);
+  for (int p = 0; p < people; ++p) {
+    PositionsF offsets = *data.neutrals[p] - data.template_neutral;
+    u(p, 0) = 1;
+    u.row(p).tail(k) = prior.Code(offsets).cast<double>().transpose();
+  }
+
+  // Per vertex: the normal equations of the 3 (K + 1) by 3 map over every
+  // sample, x = d (x) u_p, y = S - S0 - d, assembled per person (u is the
+  // same for all of a person's samples).
+  const int m = 3 * (k + 1);
+  const double lambda = options.ridge_mm2 * data.samples.size();
+  prior.maps.resize(nv, (k + 1) * 9);
+  ParallelFor(
+      0, nv,
+      [&](int v) {
+        Eigen::MatrixXd dd = Eigen::MatrixXd::Zero(people, 9);  // d d^T
+        Eigen::MatrixXd dy = Eigen::MatrixXd::Zero(people, 9);  // d y^T
+        for (int p = 0; p < people; ++p) {
+          for (int s : by_person[p]) {
+            const IdentityPriorData::Sample& sample = data.samples[s];
+            const PositionsF& s0 = *data.neutrals[p];
+            const Eigen::Vector3d d =
+                (sample.template_side->row(v) - data.template_neutral.row(v))
+                    .cast<double>()
+                    .transpose();
+            const Eigen::Vector3d y = (sample.expression->row(v) - s0.row(v))
+                                          .cast<double>()
+                                          .transpose() -
+                                      d;
+            for (int a = 0; a < 3; ++a)
+              for (int b = 0; b < 3; ++b) {
+                dd(p, 3 * a + b) += d[a] * d[b];
+                dy(p, 3 * a + b) += d[a] * y[b];
+              }
+          }
+        }
+        Eigen::MatrixXd g(m, m);
+        Eigen::MatrixXd r(m, 3);
+        for (int a = 0; a < 3; ++a) {
+          for (int b = a; b < 3; ++b) {
+            const Eigen::MatrixXd block =
+                u.transpose() *
+                (u.array().colwise() * dd.col(3 * a + b).array()).matrix();
+            g.block(a * (k + 1), b * (k + 1), k + 1, k + 1) = block;
+            g.block(b * (k + 1), a * (k + 1), k + 1, k + 1) = block.transpose();
+          }
+          for (int c = 0; c < 3; ++c)
+            r.block(a * (k + 1), c, k + 1, 1) =
+                u.transpose() * dy.col(3 * a + c);
+        }
+        g.diagonal().array() += lambda;
+        const Eigen::MatrixXd w = g.llt().solve(r);  // [(a, j), c]
+        for (int j = 0; j <= k; ++j)
+          for (int c = 0; c < 3; ++c)
+            for (int a = 0; a < 3; ++a)
+              prior.maps(v, 9 * j + 3 * c + a) =
+                  static_cast<float>(w(a * (k + 1) + j, c));
+      },
+      options.threads);
+  if (!prior.maps.allFinite())
+    return absl::InternalError("identity prior: the fit is not finite");
+
+  if (summary != nullptr) {
+    std::vector<double> delta(people, 0), fitted(people, 0);
+    ParallelFor(
+        0, people,
+        [&](int p) {
+          if (by_person[p].empty()) return;
+          const VertexMaps a =
+              prior.Maps(u.row(p).tail(k).transpose().cast<float>());
+          for (int s : by_person[p]) {
+            const IdentityPriorData::Sample& sample = data.samples[s];
+            const PositionsF d = *sample.template_side - data.template_neutral;
+            const PositionsF truth = *sample.expression - *data.neutrals[p];
+            delta[p] += (truth - d).rowwise().norm().mean();
+            fitted[p] +=
+                (truth - PriorDisplacement(d, a)).rowwise().norm().mean();
+          }
+        },
+        options.threads);
+    *summary = IdentityPriorSummary();
+    summary->people = people;
+    summary->samples = static_cast<int>(data.samples.size());
+    summary->vertices = nv;
+    summary->rank = k;
+    summary->explained_variance = kept / total;
+    for (int p = 0; p < people; ++p) {
+      summary->delta_error_mm += delta[p] / data.samples.size();
+      summary->prior_error_mm += fitted[p] / data.samples.size();
+    }
+    summary->seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+            .count();
+  }
+  return prior;
+}
+
+}  // namespace nfdt::nn

@@ -1,0 +1,128 @@
+// The identity prior: the closed-form part of a model, fitted by the trainer
+// before gradient descent and applied ahead of the network (ModelConfig::
+// identity_prior). LibTorch-free (Eigen).
+//
+// A person's way of moving is, to first order, a per-vertex linear map of
+// the template's motion whose coefficients depend on the person's face:
+//
+//   S - S0 = d + A_v(z) d,   d = T - T0 at template vertex v (mm),
+//   A_v(z) = M_v0 + sum_k z_k M_vk   (3 by 3 each),
+//   z = whitened coordinates of S0 - T0 on the training people's first K
+//       principal components (z_k = <S0 - T0 - mean, u_k> / sd_k).
+//
+// The M_vk are fitted in closed form (ridge regression per vertex over every
+// training sample); the network then learns only what this misses. Measured
+// on the synthetic world before it went in (400 training people, K = 64):
+// this map alone predicts held-out people's static expressions at 0.70 of
+// delta transfer's error and sequences at 0.60, where the network with a
+// pooled identity code reached 0.81 / 0.72 (models/README.md).
+//
+// A target of another topology gets z by least squares through its
+// correspondence (its offsets are the principal components interpolated at
+// its vertices) and A by interpolating the template vertices' maps.
+#ifndef NFDT_CORE_NN_IDENTITY_PRIOR_H_
+#define NFDT_CORE_NN_IDENTITY_PRIOR_H_
+
+#include <vector>
+
+#include "Eigen/Core"
+#include "absl/status/statusor.h"
+#include "core/geometry/correspondence.h"
+#include "core/geometry/mesh.h"
+
+namespace nfdt::nn {
+
+// One 3 by 3 map per row (row-major: row c, column a multiplies d_a into
+// the output's c), #rows by 9.
+using VertexMaps = Eigen::Matrix<float, Eigen::Dynamic, 9, Eigen::RowMajor>;
+using RowMatrixF =
+    Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+struct IdentityPriorOptions {
+  int rank = 64;  // K principal components of the training neutrals
+  // Ridge penalty on the maps, mm^2 per training sample (the fit minimises
+  // the mean over samples of |S - S0 - d - A d|^2 plus this times |M|^2).
+  double ridge_mm2 = 0.01;
+  int threads = 0;  // 0: all cores
+
+  absl::Status Validate() const;
+};
+
+// What the fit sees: every training person's neutral on the template
+// topology, and samples (a person, the template side T, the person's
+// expression S), all #V by 3 millimetres. Pointers must outlive the fit.
+struct IdentityPriorData {
+  PositionsF template_neutral;
+  std::vector<const PositionsF*> neutrals;  // per person, S0
+  struct Sample {
+    int person = 0;
+    const PositionsF* template_side = nullptr;  // T
+    const PositionsF* expression = nullptr;     // S
+  };
+  std::vector<Sample> samples;
+};
+
+struct IdentityPriorSummary {
+  int people = 0, samples = 0, vertices = 0, rank = 0;
+  double explained_variance = 0;  // of the neutrals' offsets, by K components
+  // Mean per-vertex error over the fit's samples, millimetres: delta
+  // transfer's (S - S0 against d) and the prior's.
+  double delta_error_mm = 0;
+  double prior_error_mm = 0;
+  double seconds = 0;
+};
+
+struct IdentityPrior {
+  Eigen::VectorXf mean;   // 3V: mean training offset S0 - T0, mm
+  RowMatrixF directions;  // K by 3V, orthonormal rows
+  Eigen::VectorXf sd;     // K: standard deviation along each, mm
+  RowMatrixF maps;        // V by (K + 1) * 9: M_v0, M_v1 ... row-major
+  // Variance per coordinate of what K components leave of a training
+  // offset, mm^2: the least squares of another topology's code weighs its
+  // fit against the prior z ~ N(0, 1) with it.
+  float residual_mm2 = 1;
+
+  int rank() const { return static_cast<int>(directions.rows()); }
+  int vertices() const { return static_cast<int>(maps.rows()); }
+  bool empty() const { return maps.rows() == 0; }
+  // INVALID_ARGUMENT naming the part whose shape or values are wrong
+  // (`vertices`: the template's count, `rank`: the config's).
+  absl::Status Validate(int vertices, int rank) const;
+
+  // z of a neutral given at the template's vertices: offsets = S0 - T0,
+  // #V by 3 mm.
+  Eigen::VectorXf Code(const PositionsF& offsets) const;
+  // z of a neutral of another topology: offsets (S0 - T0 at its tokens,
+  // template frame, #tokens by 3 mm) and their correspondence rows (one per
+  // token, coverage weighting each). INVALID_ARGUMENT on mismatched rows.
+  absl::StatusOr<Eigen::VectorXf> CodeThrough(
+      const Correspondence& correspondence, const Positions& offsets) const;
+  // A_v(z) at every template vertex, #V by 9.
+  VertexMaps Maps(const Eigen::VectorXf& code) const;
+
+  static absl::StatusOr<IdentityPrior> Fit(const IdentityPriorData& data,
+                                           const IdentityPriorOptions& options,
+                                           IdentityPriorSummary* summary);
+};
+
+// d + A d per row: the prior's target displacement, #N by 3 mm, from the
+// template displacement (#N by 3 mm) and the maps at the same rows.
+template <typename Derived>
+PositionsF PriorDisplacement(const Eigen::MatrixBase<Derived>& displacement,
+                             const VertexMaps& maps) {
+  const Eigen::Index n = displacement.rows();
+  PositionsF out(n, 3);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const float d[3] = {static_cast<float>(displacement(i, 0)),
+                        static_cast<float>(displacement(i, 1)),
+                        static_cast<float>(displacement(i, 2))};
+    for (int c = 0; c < 3; ++c)
+      out(i, c) = d[c] + maps(i, 3 * c) * d[0] + maps(i, 3 * c + 1) * d[1] +
+                  maps(i, 3 * c + 2) * d[2];
+  }
+  return out;
+}
+
+}  // namespace nfdt::nn
+
+#endif  // NFDT_CORE_NN_IDENTITY_PRIOR_H_

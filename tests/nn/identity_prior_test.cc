@@ -1,0 +1,201 @@
+// The identity prior's closed-form fit (core/nn/identity_prior.h) on people
+// whose way of moving is, by construction, a per-vertex map linear in two
+// identity numbers that also shape their neutral.
+#include "core/nn/identity_prior.h"
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "core/geometry/correspondence.h"
+#include "gtest/gtest.h"
+#include "tests/testing/status_matchers.h"
+#include "tests/testing/test_meshes.h"
+
+namespace nfdt::nn {
+namespace {
+
+using ::nfdt::testing::GridPatch;
+using ::nfdt::testing::StatusIs;
+using ::testing::HasSubstr;
+
+// A person's neutral offset from the template at a point (mm): identity
+// numbers c scale two smooth fields.
+Eigen::RowVector3d Offset(const Eigen::RowVector3d& p,
+                          const Eigen::Vector2d& c) {
+  return {0.05 * c[1] * p.x(), 0,
+          4 * c[0] * std::exp(-(p.x() * p.x() + p.y() * p.y()) / 900) +
+              2 * c[1] * std::sin(p.y() / 30)};
+}
+
+// The true per-vertex map (3 by 3, row-major as VertexMaps): a constant part
+// and parts linear in c, varying over the face.
+Eigen::Matrix<float, 1, 9> TrueMap(const Eigen::RowVector3d& p,
+                                   const Eigen::Vector2d& c) {
+  Eigen::Matrix3d a = 0.1 * Eigen::Matrix3d::Identity();
+  a(0, 0) += 0.3 * c[0];
+  a(2, 2) += 0.2 * c[1] * std::cos(p.x() / 20);
+  a(2, 0) += 0.15 * c[0] * p.y() / 40;
+  Eigen::Matrix<float, 1, 9> out;
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) out(r * 3 + k) = static_cast<float>(a(r, k));
+  return out;
+}
+
+struct People {
+  PositionsF t0;
+  std::vector<PositionsF> neutrals, sides, expressions;
+  IdentityPriorData data;
+};
+
+// `count` people with random c, each performing `per_person` random
+// template displacements through its true maps.
+void MakePeople(const Mesh& tmpl, int count, int per_person, People* out) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  out->t0 = tmpl.positions.cast<float>();
+  const int nv = tmpl.num_vertices();
+  out->neutrals.resize(count);
+  out->sides.resize(count * per_person);
+  out->expressions.resize(count * per_person);
+  for (int p = 0; p < count; ++p) {
+    const Eigen::Vector2d c(u(rng), u(rng));
+    PositionsF& s0 = out->neutrals[p];
+    s0.resize(nv, 3);
+    VertexMaps maps(nv, 9);
+    for (int v = 0; v < nv; ++v) {
+      const Eigen::RowVector3d x = tmpl.positions.row(v);
+      s0.row(v) = (x + Offset(x, c)).cast<float>();
+      maps.row(v) = TrueMap(x, c);
+    }
+    for (int e = 0; e < per_person; ++e) {
+      PositionsF d(nv, 3);
+      const double a = 5 * u(rng), b = 3 * u(rng);
+      for (int v = 0; v < nv; ++v)
+        d.row(v) << static_cast<float>(a * std::sin(tmpl.positions(v, 1) / 25) +
+                                       0.2 * u(rng)),
+            static_cast<float>(b + 0.2 * u(rng)),
+            static_cast<float>(a * b / 5 + 0.2 * u(rng));
+      const int s = p * per_person + e;
+      out->sides[s] = out->t0 + d;
+      out->expressions[s] = s0 + PriorDisplacement(d, maps);
+    }
+  }
+  out->data.template_neutral = out->t0;
+  for (const PositionsF& n : out->neutrals) out->data.neutrals.push_back(&n);
+  for (int s = 0; s < count * per_person; ++s)
+    out->data.samples.push_back(
+        {s / per_person, &out->sides[s], &out->expressions[s]});
+}
+
+TEST(IdentityPriorTest, FitRecoversAMapLinearInTheNeutralsComponents) {
+  const Mesh tmpl = GridPatch(7);
+  People people;
+  MakePeople(tmpl, 12, 8, &people);
+  IdentityPriorOptions o;
+  o.rank = 2;
+  o.ridge_mm2 = 1e-9;
+  o.threads = 1;
+  IdentityPriorSummary summary;
+  ASSERT_OK_AND_ASSIGN(IdentityPrior prior,
+                       IdentityPrior::Fit(people.data, o, &summary));
+  std::printf(
+      "fit: %.6f of the variance, training error %.2g mm against delta "
+      "transfer's %.3f mm, %.3fs\n",
+      summary.explained_variance, summary.prior_error_mm,
+      summary.delta_error_mm, summary.seconds);
+  EXPECT_EQ(summary.people, 12);
+  EXPECT_EQ(summary.samples, 96);
+  EXPECT_EQ(prior.rank(), 2);
+  EXPECT_EQ(prior.vertices(), 49);
+  EXPECT_OK(prior.Validate(49, 2));
+  EXPECT_GT(summary.explained_variance, 0.999999);
+  EXPECT_GT(summary.delta_error_mm, 0.3);
+  EXPECT_LT(summary.prior_error_mm, 1e-3);
+
+  // A new person: the code of their neutral gives their maps.
+  const Eigen::Vector2d c(0.35, -0.6);
+  PositionsF offsets(49, 3);
+  VertexMaps truth(49, 9);
+  for (int v = 0; v < 49; ++v) {
+    const Eigen::RowVector3d x = tmpl.positions.row(v);
+    offsets.row(v) = Offset(x, c).cast<float>();
+    truth.row(v) = TrueMap(x, c);
+  }
+  const Eigen::VectorXf code = prior.Code(offsets);
+  const VertexMaps maps = prior.Maps(code);
+  EXPECT_LT((maps - truth).cwiseAbs().maxCoeff(), 1e-3);
+
+  // The same person on another tessellation: the code by least squares
+  // through the correspondence, close to the direct one (the offsets are
+  // smooth; the grid interpolates them to a fraction of a millimetre).
+  const Mesh other = GridPatch(12);
+  ASSERT_OK_AND_ASSIGN(Correspondence corr,
+                       ComputeCorrespondence(tmpl, other, {}));
+  Positions other_offsets(other.num_vertices(), 3);
+  for (int v = 0; v < other.num_vertices(); ++v)
+    other_offsets.row(v) = Offset(other.positions.row(v), c);
+  ASSERT_OK_AND_ASSIGN(Eigen::VectorXf through,
+                       prior.CodeThrough(corr, other_offsets));
+  std::printf(
+      "code direct (%.4f, %.4f), through the correspondence (%.4f, "
+      "%.4f)\n",
+      code[0], code[1], through[0], through[1]);
+  EXPECT_LT((through - code).cwiseAbs().maxCoeff(), 0.05);
+  EXPECT_THAT(prior.CodeThrough(corr, other_offsets.topRows(5)),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("5 offsets for 144")));
+}
+
+TEST(IdentityPriorTest, BadDataAndBadPartsAreClearErrors) {
+  const Mesh tmpl = GridPatch(5);
+  People people;
+  MakePeople(tmpl, 4, 3, &people);
+  IdentityPriorOptions o;
+  o.rank = 4;
+  EXPECT_THAT(IdentityPrior::Fit(people.data, o, nullptr),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("rank 4 needs more than 4 training people")));
+  o.rank = 3;  // the people vary in two numbers only
+  EXPECT_THAT(IdentityPrior::Fit(people.data, o, nullptr),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("component 3 has no variance")));
+  o.rank = 2;
+  o.ridge_mm2 = -1;
+  EXPECT_THAT(
+      IdentityPrior::Fit(people.data, o, nullptr),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("ridge_mm2")));
+  o.ridge_mm2 = 0.01;
+  IdentityPriorData wrong = people.data;
+  PositionsF small = people.sides[0].topRows(3);
+  wrong.samples[2].template_side = &small;
+  EXPECT_THAT(
+      IdentityPrior::Fit(wrong, o, nullptr),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("sample 2")));
+  wrong = people.data;
+  wrong.samples.clear();
+  EXPECT_THAT(
+      IdentityPrior::Fit(wrong, o, nullptr),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("no samples")));
+
+  ASSERT_OK_AND_ASSIGN(IdentityPrior prior,
+                       IdentityPrior::Fit(people.data, o, nullptr));
+  EXPECT_OK(prior.Validate(25, 2));
+  EXPECT_THAT(prior.Validate(26, 2),
+              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("mean")));
+  EXPECT_THAT(
+      prior.Validate(25, 3),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("directions")));
+  IdentityPrior broken = prior;
+  broken.maps(3, 4) = std::nanf("");
+  EXPECT_THAT(
+      broken.Validate(25, 2),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("not finite")));
+  broken = prior;
+  broken.sd[1] = 0;
+  EXPECT_THAT(broken.Validate(25, 2),
+              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("sd")));
+}
+
+}  // namespace
+}  // namespace nfdt::nn
