@@ -277,14 +277,18 @@ absl::Status DatasetWriter::Open(const std::string& folder,
   return absl::OkStatus();
 }
 
-bool DatasetWriter::AdoptFinishedShard(const std::string& subject) {
+bool DatasetWriter::AdoptFinishedShard(
+    const std::string& subject,
+    const std::vector<std::string>* expected_samples) {
   const std::string path =
       (std::filesystem::path(folder_) / ShardFileName(subject)).string();
   if (!FileExists(path)) return false;
   absl::StatusOr<ShardInfo> info = ReadShardInfo(path, true);
   if (!info.ok() || info->subject != subject ||
       info->template_topology != template_topology_ ||
-      info->template_vertices != template_neutral_.num_vertices()) {
+      info->template_vertices != template_neutral_.num_vertices() ||
+      (expected_samples != nullptr &&
+       info->sample_names != *expected_samples)) {
     return false;
   }
   std::lock_guard<std::mutex> lock(*mutex_);

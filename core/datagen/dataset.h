@@ -127,9 +127,14 @@ class DatasetWriter {
   absl::Status Open(const std::string& folder, const Mesh& template_neutral);
 
   // Verifies an existing shard of `subject` in full (size, hashes, template
-  // topology). True and recorded for the manifest when it is whole; false when
-  // it is absent or damaged (a damaged one will be overwritten).
-  bool AdoptFinishedShard(const std::string& subject);
+  // topology) and, when `expected_samples` is given, that it holds exactly
+  // those sample names in that order (a shard written from an earlier
+  // database with other expressions is not this run's). True and recorded
+  // for the manifest when it is whole and matches; false when it is absent,
+  // damaged or stale (it will be overwritten).
+  bool AdoptFinishedShard(
+      const std::string& subject,
+      const std::vector<std::string>* expected_samples = nullptr);
 
   // Writes the subject's shard atomically and records it for the manifest.
   // Thread-safe: shards of different subjects may be written concurrently.

@@ -236,8 +236,22 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
   // Progress total: expressions plus sequence frames of every subject.
   long long total = 0;
   std::vector<bool> resumed(subjects.size(), false);
+  // The sample names each subject's shard will hold: a finished shard from
+  // an earlier run is kept only when it holds exactly these.
+  std::vector<std::vector<std::string>> expected_samples(subjects.size());
   for (size_t s = 0; s < subjects.size(); ++s) {
-    if (options.resume && writer.AdoptFinishedShard(subjects[s].name)) {
+    for (const std::string& p : subjects[s].expression_paths)
+      expected_samples[s].push_back("expressions/" + FileStem(p));
+    for (const std::string& p : subjects[s].sequence_paths) {
+      const std::string base = "sequences/" + FileStem(p);
+      const long long frames = PointCacheFrames(p);
+      for (long long f = 0; f < frames; ++f)
+        expected_samples[s].push_back(FrameName(base, static_cast<int>(f)));
+    }
+  }
+  for (size_t s = 0; s < subjects.size(); ++s) {
+    if (options.resume &&
+        writer.AdoptFinishedShard(subjects[s].name, &expected_samples[s])) {
       resumed[s] = true;
       continue;
     }

@@ -102,6 +102,18 @@ TEST(PipelineTest, WritesAReadableDatasetReportsTruthAndResumes) {
   EXPECT_NEAR(again.mean_patch_error_mm, s.mean_patch_error_mm, 1e-9);
   ASSERT_OK_AND_ASSIGN(DatasetReader reread, DatasetReader::Open(o.out_dir));
   EXPECT_EQ(reread.dataset_hash(), reader.dataset_hash());
+
+  // A capture added to subject0's folder: its finished shard is of an
+  // earlier database (other sample names), so it is redone, not kept.
+  fs::copy_file(world + "/database/subject0/expressions/e0.obj",
+                world + "/database/subject0/expressions/e3.obj");
+  expected_total = 4;
+  ASSERT_OK_AND_ASSIGN(DatagenSummary grown, RunDatagen(o));
+  EXPECT_EQ(grown.subjects_resumed, 1);
+  EXPECT_EQ(grown.samples, 4);
+  EXPECT_EQ(grown.samples_total, 7);
+  ASSERT_OK_AND_ASSIGN(DatasetReader bigger, DatasetReader::Open(o.out_dir));
+  EXPECT_EQ(bigger.num_samples(), 7);
   fs::remove_all(world);
 }
 
