@@ -301,8 +301,10 @@ class TorchEngine : public Engine {
       target->prior_maps = prior.Maps(prior.Code(offsets.cast<float>()));
       return absl::OkStatus();
     }
-    NFDT_ASSIGN_OR_RETURN(Eigen::VectorXf code,
-                          prior.CodeThrough(target->at_tokens, offsets));
+    NFDT_ASSIGN_OR_RETURN(
+        Eigen::VectorXf code,
+        prior.CodeThrough(target->at_tokens, offsets,
+                          model_.template_rig.neutral.positions));
     const nn::VertexMaps at_vertices = prior.Maps(code);
     target->prior_maps.resize(placed.rows(), 9);
     return target->at_tokens.InterpolateRowMajor(

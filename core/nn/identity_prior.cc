@@ -53,36 +53,64 @@ Eigen::VectorXf IdentityPrior::Code(const PositionsF& offsets) const {
 }
 
 absl::StatusOr<Eigen::VectorXf> IdentityPrior::CodeThrough(
-    const Correspondence& c, const Positions& offsets) const {
+    const Correspondence& c, const Positions& offsets,
+    const Positions& template_neutral) const {
   const int n = c.num_target_vertices();
   if (offsets.rows() != n)
     return absl::InvalidArgumentError(
         absl::StrCat("identity prior: ", offsets.rows(), " offsets for ", n,
                      " corresponding vertices"));
+  if (template_neutral.rows() * 3 != mean.size())
+    return absl::InvalidArgumentError(absl::StrCat(
+        "identity prior: a template neutral of ", template_neutral.rows(),
+        " vertices, the prior has ", mean.size() / 3));
   const int k = rank();
-  // Rows (token, axis) of E z = b, each weighted by sqrt(coverage).
-  Eigen::MatrixXd e = Eigen::MatrixXd::Zero(3 * n, k);
-  Eigen::VectorXd b(3 * n);
+  // One equation per token: the offset along the template's normal there.
+  const Positions normals =
+      VertexNormals(template_neutral, c.template_triangles);
+  Eigen::MatrixXd e = Eigen::MatrixXd::Zero(n, k);
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
   for (int j = 0; j < n; ++j) {
+    Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+    for (int corner = 0; corner < 3; ++corner)
+      normal +=
+          c.barycentric(j, corner) *
+          normals.row(c.template_triangles(c.triangle[j], corner)).transpose();
+    if (!(normal.norm() > 0)) continue;  // a degenerate spot: no equation
+    normal.normalize();
     const double w = c.coverage.size() == n ? std::sqrt(c.coverage[j]) : 1.0;
-    for (int a = 0; a < 3; ++a) {
-      double m = 0;
-      for (int corner = 0; corner < 3; ++corner) {
-        const int vertex = c.template_triangles(c.triangle[j], corner);
-        const double weight = c.barycentric(j, corner);
-        m += weight * mean[3 * vertex + a];
-        e.row(3 * j + a) += weight * directions.col(3 * vertex + a)
-                                         .cast<double>()
-                                         .cwiseProduct(sd.cast<double>())
-                                         .transpose();
+    double m = 0;
+    for (int corner = 0; corner < 3; ++corner) {
+      const int vertex = c.template_triangles(c.triangle[j], corner);
+      const double weight = w * c.barycentric(j, corner);
+      for (int a = 0; a < 3; ++a) {
+        m += weight * normal[a] * mean[3 * vertex + a];
+        e.row(j) += weight * normal[a] *
+                    directions.col(3 * vertex + a)
+                        .cast<double>()
+                        .cwiseProduct(sd.cast<double>())
+                        .transpose();
       }
-      e.row(3 * j + a) *= w;
-      b[3 * j + a] = w * (offsets(j, a) - m);
     }
+    b[j] = w * normal.dot(offsets.row(j).transpose()) - m;
   }
-  Eigen::MatrixXd normal = e.transpose() * e;
-  normal.diagonal().array() += residual_mm2;
-  return normal.llt().solve(e.transpose() * b).cast<float>();
+  const Eigen::MatrixXd normal_eq = e.transpose() * e;
+  const Eigen::VectorXd rhs = e.transpose() * b;
+  auto solve = [&](double lambda) -> Eigen::VectorXd {
+    Eigen::MatrixXd a = normal_eq;
+    a.diagonal().array() += lambda;
+    return a.llt().solve(rhs);
+  };
+  Eigen::VectorXd z = solve(residual_mm2);
+  if (n > k) {
+    // Correspondence errors are smooth over the face, not independent per
+    // token: the first fit's residual energy is weighed as that of k
+    // independent numbers (its variance per token times n / k), which
+    // shrinks the components the correspondence cannot resolve.
+    const double per_token = (e * z - b).squaredNorm() / n;
+    z = solve(std::max<double>(residual_mm2, per_token * n / k));
+  }
+  return z.cast<float>();
 }
 
 VertexMaps IdentityPrior::Maps(const Eigen::VectorXf& code) const {

@@ -18,8 +18,9 @@
 // pooled identity code reached 0.81 / 0.72 (models/README.md).
 //
 // A target of another topology gets z by least squares through its
-// correspondence (its offsets are the principal components interpolated at
-// its vertices) and A by interpolating the template vertices' maps.
+// correspondence (its offsets along the template's normal against the
+// principal components interpolated at its vertices) and A by interpolating
+// the template vertices' maps.
 #ifndef NFDT_CORE_NN_IDENTITY_PRIOR_H_
 #define NFDT_CORE_NN_IDENTITY_PRIOR_H_
 
@@ -93,10 +94,19 @@ struct IdentityPrior {
   // #V by 3 mm.
   Eigen::VectorXf Code(const PositionsF& offsets) const;
   // z of a neutral of another topology: offsets (S0 - T0 at its tokens,
-  // template frame, #tokens by 3 mm) and their correspondence rows (one per
-  // token, coverage weighting each). INVALID_ARGUMENT on mismatched rows.
+  // template frame, #tokens by 3 mm), their correspondence rows (one per
+  // token, coverage weighting each) and the template neutral (#V by 3 mm,
+  // for its normals). A closest-point correspondence slides along the
+  // surface, so only each offset's component along the template's normal
+  // is fitted (its tangential part measured 1-3 mm^2 of misfit per
+  // coordinate on the synthetic world's irregular tessellation, the normal
+  // part 0.1); the components couple normal and tangential parts, so z
+  // still gives both. Least squares against the prior z ~ N(0, 1), the
+  // noise taken from a first fit's residual (see the .cc).
+  // INVALID_ARGUMENT on mismatched rows.
   absl::StatusOr<Eigen::VectorXf> CodeThrough(
-      const Correspondence& correspondence, const Positions& offsets) const;
+      const Correspondence& correspondence, const Positions& offsets,
+      const Positions& template_neutral) const;
   // A_v(z) at every template vertex, #V by 9.
   VertexMaps Maps(const Eigen::VectorXf& code) const;
 

@@ -136,13 +136,13 @@ TEST(IdentityPriorTest, FitRecoversAMapLinearInTheNeutralsComponents) {
   for (int v = 0; v < other.num_vertices(); ++v)
     other_offsets.row(v) = Offset(other.positions.row(v), c);
   ASSERT_OK_AND_ASSIGN(Eigen::VectorXf through,
-                       prior.CodeThrough(corr, other_offsets));
+                       prior.CodeThrough(corr, other_offsets, tmpl.positions));
   std::printf(
       "code direct (%.4f, %.4f), through the correspondence (%.4f, "
       "%.4f)\n",
       code[0], code[1], through[0], through[1]);
   EXPECT_LT((through - code).cwiseAbs().maxCoeff(), 0.05);
-  EXPECT_THAT(prior.CodeThrough(corr, other_offsets.topRows(5)),
+  EXPECT_THAT(prior.CodeThrough(corr, other_offsets.topRows(5), tmpl.positions),
               StatusIs(absl::StatusCode::kInvalidArgument,
                        HasSubstr("5 offsets for 144")));
 }
