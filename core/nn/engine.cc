@@ -64,16 +64,7 @@ class TorchEngine : public Engine {
         device_(device),
         net_(net) {
     const nn::ModelConfig& c = model_.config;
-    info_.model_id = nn::WeightsId(model_.weights);
-    if (c.identity_prior > 0) {
-      // The prior is part of what the model computes.
-      Hasher h;
-      h.Add(info_.model_id);
-      h.Add(model_.prior.maps.data(), model_.prior.maps.size() * sizeof(float));
-      h.Add(model_.prior.directions.data(),
-            model_.prior.directions.size() * sizeof(float));
-      info_.model_id = HashToHex(h.digest());
-    }
+    info_.model_id = nn::ModelId(model_);
     info_.template_vertices = model_.template_rig.neutral.num_vertices();
     info_.template_topology = model_.template_topology;
     for (const Blendshape& s : model_.template_rig.shapes)

@@ -208,6 +208,17 @@ std::string WeightsId(const std::vector<WeightTensor>& weights) {
   return HashToHex(h.digest());
 }
 
+std::string ModelId(const ModelFile& model) {
+  const std::string weights = WeightsId(model.weights);
+  if (model.config.identity_prior == 0) return weights;
+  const IdentityPrior& p = model.prior;
+  Hasher h;
+  h.Add(weights);
+  h.Add(p.maps.data(), p.maps.size() * sizeof(float));
+  h.Add(p.directions.data(), p.directions.size() * sizeof(float));
+  return HashToHex(h.digest());
+}
+
 std::string SerializeModelFile(const ModelFile& model) {
   std::string payload;
   PutText(&payload, "config", model.config.Serialize());

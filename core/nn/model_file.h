@@ -54,8 +54,11 @@ struct ModelFile {
   std::map<std::string, std::string> extra;  // named byte blobs (checkpoints)
 };
 
-// Hex hash of the weights' names, shapes and values: the model id.
+// Hex hash of the weights' names, shapes and values.
 std::string WeightsId(const std::vector<WeightTensor>& weights);
+// The model id: WeightsId, and with an identity prior its maps and
+// components too (they are part of what the model computes).
+std::string ModelId(const ModelFile& model);
 
 std::string SerializeModelFile(const ModelFile& model);
 // `source` names the file in error messages.

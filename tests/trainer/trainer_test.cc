@@ -560,9 +560,9 @@ TEST(TrainerTest, IdentityPriorLearnsAPersonsGainInClosedForm) {
   ASSERT_OK(Train(plain).status());
   ASSERT_OK_AND_ASSIGN(TrainerSummary s, Train(prior));
   std::printf("%s\n", s.BriefReport().c_str());
-  EXPECT_EQ(s.prior_rank, 1);
-  EXPECT_GT(s.prior_explained_variance, 0.999);
-  EXPECT_LT(s.prior_error_mm, 0.05 * s.prior_delta_error_mm);
+  EXPECT_EQ(s.prior.rank, 1);
+  EXPECT_GT(s.prior.explained_variance, 0.999);
+  EXPECT_LT(s.prior.prior_error_mm, 0.05 * s.prior.delta_error_mm);
   EXPECT_LT(s.initial_validation_error_mm,
             0.1 * HeldOutError(plain.output_path, MeanTrainingGain()));
   EXPECT_NE(s.BriefReport().find("identity prior of rank 1"),

@@ -80,13 +80,13 @@ std::string TrainerSummary::BriefReport() const {
       absl::StrAppendFormat(&report, ", validation with own T* %.3f mm",
                             history.back().validation_own_mm);
   }
-  if (prior_rank > 0)
+  if (prior.rank > 0)
     absl::StrAppendFormat(
         &report,
         "; identity prior of rank %d (%.1f%% of the neutrals' variance) "
         "fitted in %.1fs: training samples at %.3f mm, delta transfer %.3f mm",
-        prior_rank, 100 * prior_explained_variance, prior_seconds,
-        prior_error_mm, prior_delta_error_mm);
+        prior.rank, 100 * prior.explained_variance, prior.seconds,
+        prior.prior_error_mm, prior.delta_error_mm);
   return report;
 }
 
@@ -346,18 +346,12 @@ absl::StatusOr<nn::IdentityPrior> FitPrior(
   po.rank = o.model.identity_prior;
   po.ridge_mm2 = o.identity_prior_ridge_mm2;
   po.threads = o.threads;
-  nn::IdentityPriorSummary ps;
   absl::StatusOr<nn::IdentityPrior> prior =
-      nn::IdentityPrior::Fit(data, po, &ps);
+      nn::IdentityPrior::Fit(data, po, &summary->prior);
   if (!prior.ok())
     return absl::Status(
         prior.status().code(),
         absl::StrCat(o.dataset_dir, ": ", prior.status().message()));
-  summary->prior_rank = ps.rank;
-  summary->prior_explained_variance = ps.explained_variance;
-  summary->prior_error_mm = ps.prior_error_mm;
-  summary->prior_delta_error_mm = ps.delta_error_mm;
-  summary->prior_seconds = ps.seconds;
   const int shards = reader.num_shards();
   samples->prior_maps.resize(shards);
   if (!mirror.empty()) samples->mirrored_prior_maps.resize(shards);

@@ -18,6 +18,7 @@
 #include "core/base/progress.h"
 #include "core/geometry/mesh.h"
 #include "core/io/prompt_sheet.h"
+#include "core/nn/identity_prior.h"
 #include "core/nn/model_config.h"
 
 namespace nfdt::trainer {
@@ -130,13 +131,8 @@ struct TrainerSummary {
   double final_validation_error_mm = -1;
   double seconds = 0;
   double samples_per_second = 0;
-  // The identity prior's fit (rank 0: none): the neutrals' variance its
-  // components hold, and the mean per-vertex error over the training
-  // samples of the prior and of delta transfer, millimetres.
-  int prior_rank = 0;
-  double prior_explained_variance = 0;
-  double prior_error_mm = 0, prior_delta_error_mm = 0;
-  double prior_seconds = 0;
+  // The identity prior's fit (rank 0: none).
+  nn::IdentityPriorSummary prior;
   std::vector<EpochRecord> history;
   std::string BriefReport() const;
 };
