@@ -9,7 +9,7 @@ BUILD=${1:-build}
 WORK=${2:-recipe-work}
 NFDT="$BUILD/training/nfdt"
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
-RUN="$WORK/s13"
+RUN="$WORK/s14"
 mkdir -p "$RUN" "$ROOT/models"
 
 [ -f "$RUN/world/database/prompts.json" ] || "$NFDT" synth --out "$RUN/world" --seed 1 \

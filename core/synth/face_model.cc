@@ -465,15 +465,18 @@ ResponseParams ResponseFromTraits(
     r.gain[k] = std::exp(0.15 * std::tanh(1.4 * o(k))) *
                 std::pow(Clamp(t[kFaceWidth] / 140, 0.85, 1.15), 0.25);
     r.gamma[k] = std::exp(0.15 * std::tanh(1.2 * o(n + k)));
-    r.extent[k] = std::exp(0.5 * std::tanh(1.2 * o(2 * n + k)));
-    r.twist_deg[k] = 55 * std::tanh(1.5 * o(3 * n + k));
+    r.extent[k] = std::exp(0.75 * std::tanh(1.2 * o(2 * n + k)));
+    r.twist_deg[k] = 63 * std::tanh(1.5 * o(3 * n + k));
   }
   const double* e = o.data() + 4 * n;
   // The hinge sits in front of the ear, below the eye line; it moves with
-  // face height and depth (and a little with the map).
+  // face height and depth and with the map (10th-90th percentile over the
+  // population: a 22 mm range in height, 45 mm in depth): the effective
+  // centre of the lower face's arc, which the soft tissue spreads far more
+  // than the bony joint.
   r.jaw_hinge =
-      Eigen::Vector3d(0, -4 - (0.27 + 0.11 * std::tanh(e[1])) * t[kFaceHeight],
-                      t[kFaceDepth] * (0.12 + 0.2 * std::tanh(e[2])));
+      Eigen::Vector3d(0, -4 - (0.27 + 0.165 * std::tanh(e[1])) * t[kFaceHeight],
+                      t[kFaceDepth] * (0.12 + 0.3 * std::tanh(e[2])));
   // People open the mouth by a similar distance, not by a similar angle: the
   // angle shrinks as the chin sits further from the hinge (chin distance of
   // the average face: 112 mm), within +-8% from the map.
@@ -481,12 +484,13 @@ ResponseParams ResponseFromTraits(
                                           t[kFaceDepth] - 8 - r.jaw_hinge.z());
   r.jaw_angle_deg =
       24 * (112.0 / chin_distance) * std::exp(0.08 * std::tanh(1.5 * e[0]));
-  // About 3-17 mm: longer chins and deeper faces glide further; the
-  // eminence is steeper (about 24-43 deg) for taller faces.
+  // About 2.5-20 mm (10th-90th percentile 2.7-20): longer chins and deeper
+  // faces glide further; the eminence is steeper (about 22-43 deg) for
+  // taller faces.
   r.jaw_glide_mm =
-      7.5 * std::exp(0.9 * std::tanh(1.5 * e[9] + 0.8 * z(kChinLength) +
-                                     0.5 * z(kFaceDepth)));
-  r.jaw_glide_deg = 35 + 15 * std::tanh(1.2 * e[10] + 0.6 * z(kFaceHeight));
+      7.5 * std::exp(1.25 * std::tanh(1.5 * e[9] + 0.8 * z(kChinLength) +
+                                      0.5 * z(kFaceDepth)));
+  r.jaw_glide_deg = 35 + 21 * std::tanh(1.2 * e[10] + 0.6 * z(kFaceHeight));
   r.cheek_bulge_mm = (0.8 + 0.5 * t[kCheekFullness]) * std::exp(0.1 * e[3]);
   r.wrinkle_spacing_mm = t[kForeheadHeight] / 4.2;
   r.wrinkle_depth_mm = 1.1 * std::exp(0.25 * e[4]);

@@ -118,8 +118,8 @@ using Activations = Eigen::VectorXd;
 struct ResponseParams {
   std::vector<double> gain;       // #AU multiplicative gain, about 0.8-1.2
   std::vector<double> gamma;      // #AU response exponent: r(a) = a^gamma
-  std::vector<double> extent;     // #AU mask size factor, about 0.6-1.65
-  std::vector<double> twist_deg;  // #AU turn of the in-surface motion, +-55
+  std::vector<double> extent;     // #AU mask size factor, about 0.5-2.0
+  std::vector<double> twist_deg;  // #AU turn of the in-surface motion, +-63
   double jaw_angle_deg = 20;      // jawOpen rotation at a = 1 (about 20-27)
   Eigen::Vector3d jaw_hinge = Eigen::Vector3d::Zero();  // mm, axis along x
   double cheek_bulge_mm = 2;       // smile cheek bulge (grows with fullness)

@@ -125,7 +125,7 @@ std::vector<Activations> RandomPerformance(uint64_t seed, int frames) {
     for (int b = 0; b < bumps; ++b) {
       const double centre = rng.Uniform(0, frames - 1);
       const double width = rng.Uniform(0.15, 0.5) * frames;
-      const double amp = rng.Uniform(0.35, 1.0);
+      const double amp = rng.Uniform(0.6, 1.0);
       for (int f = 0; f < frames; ++f) {
         const double x = (f - centre) / width;
         if (std::abs(x) >= 1) continue;

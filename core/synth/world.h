@@ -151,7 +151,8 @@ Activations RandomCombination(uint64_t seed);
 // A person performing `prompt`: each active unit's activation scaled by
 // 1 + 0.15 N(0, 1), clamped to [0, 1].
 Activations PerformPrompt(const Activations& prompt, uint64_t seed);
-// Smooth activation curves over `frames` frames, a few units at a time.
+// Smooth activation curves over `frames` frames, a few units at a time,
+// each rising to a key pose of activation 0.6-1 and back (one to three times).
 std::vector<Activations> RandomPerformance(uint64_t seed, int frames);
 
 }  // namespace nfdt::synth

@@ -346,19 +346,16 @@ TEST(WorldTest, NoFlippedTrianglesAtAnyActivation) {
   }
 }
 
-// Delta transfer (S0 + T_P - T0) against the ground truth on the eval cases
-// of template topology: the world must be hard for it. Its identity effects
-// are mostly ones a blend of template shapes cannot imitate (the direction
-// of motion, the jaw's glide, mask extents, wrinkles), so what delta gets
-// wrong is what a learned transfer can fix; the mean error this gives (1.09
-// mm here, 35% of the displacement, with units sized like a production rig's)
-// is below the 1.5 mm the world's issue first asked for, which only in-span
-// effects such as a wide range of jaw angles reached (see
-// core/synth/face_model.h).
+// Delta transfer (S0 + T_P - T0) against the ground truth on the default
+// world's eval cases of template topology (what `nfdt synth` writes to
+// eval/): the world must be hard for it. Its identity effects are mostly
+// ones a blend of template shapes cannot imitate (the direction of motion,
+// the jaw's arc centre and glide, mask extents, wrinkles), so what delta gets
+// wrong is what a learned transfer can fix, while the units stay sized like
+// a production rig's (ict_calibration_test.cc). Measured: 1.55 mm, 38% of
+// the mean displacement (4.09 mm).
 TEST(WorldTest, DeltaTransferIsClearlyWrongOnTheEvalSet) {
-  WorldOptions o = SmallWorld();
-  o.sequence_frames = 30;
-  const World world(o);
+  const World world{WorldOptions()};
   const Positions& t0 = world.template_model().neutral();
   double err = 0, disp = 0;
   long count = 0;
@@ -394,7 +391,7 @@ TEST(WorldTest, DeltaTransferIsClearlyWrongOnTheEvalSet) {
       "delta transfer on eval: mean error %.2f mm, mean displacement %.2f mm, "
       "ratio %.1f%%\n",
       err, disp, 100 * err / disp);
-  EXPECT_GE(err, 1.0);
+  EXPECT_GE(err, 1.5);
   EXPECT_GE(err / disp, 0.25);
 }
 
