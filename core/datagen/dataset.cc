@@ -279,7 +279,8 @@ absl::Status DatasetWriter::Open(const std::string& folder,
 
 bool DatasetWriter::AdoptFinishedShard(
     const std::string& subject,
-    const std::vector<std::string>* expected_samples) {
+    const std::vector<std::string>* expected_samples,
+    std::optional<uint64_t> expected_checksum) {
   const std::string path =
       (std::filesystem::path(folder_) / ShardFileName(subject)).string();
   if (!FileExists(path)) return false;
@@ -288,7 +289,8 @@ bool DatasetWriter::AdoptFinishedShard(
       info->template_topology != template_topology_ ||
       info->template_vertices != template_neutral_.num_vertices() ||
       (expected_samples != nullptr &&
-       info->sample_names != *expected_samples)) {
+       info->sample_names != *expected_samples) ||
+      (expected_checksum && info->checksum != *expected_checksum)) {
     return false;
   }
   std::lock_guard<std::mutex> lock(*mutex_);

@@ -41,6 +41,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -129,12 +130,15 @@ class DatasetWriter {
   // Verifies an existing shard of `subject` in full (size, hashes, template
   // topology) and, when `expected_samples` is given, that it holds exactly
   // those sample names in that order (a shard written from an earlier
-  // database with other expressions is not this run's). True and recorded
-  // for the manifest when it is whole and matches; false when it is absent,
-  // damaged or stale (it will be overwritten).
+  // database with other expressions is not this run's), and when
+  // `expected_checksum` is given, that it is that file (its trailing
+  // whole-file hash). True and recorded for the manifest when it is whole
+  // and matches; false when it is absent, damaged or stale (it will be
+  // overwritten).
   bool AdoptFinishedShard(
       const std::string& subject,
-      const std::vector<std::string>* expected_samples = nullptr);
+      const std::vector<std::string>* expected_samples = nullptr,
+      std::optional<uint64_t> expected_checksum = std::nullopt);
 
   // Writes the subject's shard atomically and records it for the manifest.
   // Thread-safe: shards of different subjects may be written concurrently.

@@ -87,6 +87,103 @@ absl::Status WriteTruthLedger(const fs::path& path, const TruthLedger& ledger) {
   return WriteFileAtomically(path.string(), text);
 }
 
+// What made each finished shard, kept beside the shards in inputs.tsv
+// (subject, inputs key, the shard's whole-file checksum; hex). A shard is
+// resumed only when this run's inputs key for its subject is the recorded one
+// and the shard on disk is the one recorded: the key covers the template
+// rig, every patch and projection setting and the bytes of each of the
+// subject's capture files, so a re-exported capture (same name, new
+// contents), another rig or other datagen flags redo the shard instead of
+// mixing old T* into the dataset. A shard without a row (written before the
+// ledger existed) is redone.
+struct InputsRow {
+  uint64_t key = 0;
+  uint64_t checksum = 0;
+};
+using InputsLedger = std::map<std::string, InputsRow>;
+
+fs::path InputsLedgerPath(const std::string& out_dir) {
+  return fs::path(out_dir) / "inputs.tsv";
+}
+
+// A missing file is an empty ledger; a malformed line is no row (its shard is
+// redone).
+InputsLedger ReadInputsLedger(const fs::path& path) {
+  InputsLedger ledger;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f = absl::StrSplit(line, '\t');
+    InputsRow row;
+    if (f.size() != 3 || !absl::SimpleHexAtoi(f[1], &row.key) ||
+        !absl::SimpleHexAtoi(f[2], &row.checksum))
+      continue;
+    ledger[f[0]] = row;
+  }
+  return ledger;
+}
+
+absl::Status WriteInputsLedger(const fs::path& path,
+                               const InputsLedger& ledger) {
+  std::string text;
+  for (const auto& [subject, row] : ledger) {
+    if (subject.find_first_of("\t\n") != std::string::npos) continue;
+    absl::StrAppend(&text, subject, "\t", HashToHex(row.key), "\t",
+                    HashToHex(row.checksum), "\n");
+  }
+  return WriteFileAtomically(path.string(), text);
+}
+
+// Digest of what every shard of this run depends on besides its subject's
+// captures: the rig (neutral, connectivity, each shape) and every option
+// that changes T*. A new field of PatchOptions or ProjectionOptions that
+// changes the result belongs here.
+uint64_t SettingsKey(const Rig& rig, const PatchOptions& patches,
+                     const ProjectionOptions& p) {
+  Hasher h;
+  h.Add("nfdt datagen inputs 1");
+  h.AddValue(ContentHash(rig.neutral));
+  for (const Blendshape& shape : rig.shapes) {
+    h.Add(shape.name);
+    h.AddValue(PositionsHash(shape.positions));
+  }
+  h.AddValue(patches.num_patches);
+  h.AddValue(patches.overlap_rings);
+  h.AddValue(patches.min_shape_motion);
+  for (double v :
+       {p.data_weight, p.consistency_weight, p.regularization,
+        p.temporal_weight, p.lower_bound, p.upper_bound, p.stable_fraction,
+        p.function_tolerance, p.gradient_tolerance, p.parameter_tolerance})
+    h.AddValue(v);
+  for (int v :
+       {static_cast<int>(p.bounded), static_cast<int>(p.remove_rigid_motion),
+        p.rigid_refinements, p.max_iterations, p.max_active_set_rounds})
+    h.AddValue(v);
+  h.Add(p.linear_solver);
+  return h.digest();
+}
+
+// The settings key extended with the name and bytes of each capture file of
+// the subject; 0 (never recorded) when one cannot be read, so the shard is
+// redone and the read error reported there.
+uint64_t InputsKey(uint64_t settings, const SubjectEntry& entry) {
+  Hasher h;
+  h.AddValue(settings);
+  std::vector<std::string> files = {entry.neutral_path};
+  files.insert(files.end(), entry.expression_paths.begin(),
+               entry.expression_paths.end());
+  files.insert(files.end(), entry.sequence_paths.begin(),
+               entry.sequence_paths.end());
+  for (const std::string& file : files) {
+    absl::StatusOr<std::string> bytes = ReadFileToString(file);
+    if (!bytes.ok()) return 0;
+    h.Add(fs::path(file).filename().string());
+    h.AddValue(bytes->size());
+    h.Add(*bytes);
+  }
+  return h.digest() == 0 ? 1 : h.digest();
+}
+
 absl::Status CheckTopology(const std::string& path, const Mesh& mesh,
                            const Mesh& template_neutral) {
   if (mesh.num_vertices() != template_neutral.num_vertices()) {
@@ -249,9 +346,18 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
         expected_samples[s].push_back(FrameName(base, static_cast<int>(f)));
     }
   }
+  const uint64_t settings =
+      SettingsKey(rig, options.patches, options.projection);
+  std::vector<uint64_t> inputs_key(subjects.size());
+  // Read even without resume: the rows of subjects this run leaves alone stay.
+  InputsLedger inputs = ReadInputsLedger(InputsLedgerPath(options.out_dir));
   for (size_t s = 0; s < subjects.size(); ++s) {
-    if (options.resume &&
-        writer.AdoptFinishedShard(subjects[s].name, &expected_samples[s])) {
+    inputs_key[s] = InputsKey(settings, subjects[s]);
+    auto made = inputs.find(subjects[s].name);
+    if (options.resume && made != inputs.end() &&
+        made->second.key == inputs_key[s] &&
+        writer.AdoptFinishedShard(subjects[s].name, &expected_samples[s],
+                                  made->second.checksum)) {
       resumed[s] = true;
       continue;
     }
@@ -429,6 +535,14 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
       }
     }
     NFDT_RETURN_IF_ERROR(writer.WriteShard(shard));
+    NFDT_ASSIGN_OR_RETURN(
+        const ShardInfo written,
+        ReadShardInfo(
+            (fs::path(options.out_dir) / ShardFileName(entry.name)).string(),
+            /*verify_checksum=*/false));
+    inputs[entry.name] = {inputs_key[s], written.checksum};
+    NFDT_RETURN_IF_ERROR(
+        WriteInputsLedger(InputsLedgerPath(options.out_dir), inputs));
     if (s_truth > 0) {
       ledger[entry.name] = {s_truth, s_delta, s_patch, truth_dir};
     } else {

@@ -1,7 +1,9 @@
 // The datagen job over a subject database: every expression and sequence
 // frame of every subject is projected onto the template's patch model and
 // written as one shard per subject (see dataset.h). Resumable: whole shards
-// of an earlier run are verified and kept.
+// of an earlier run are verified and kept when they were made from the same
+// rig, settings and capture files (the dataset's inputs.tsv records a key of
+// them per shard).
 #ifndef NFDT_CORE_DATAGEN_PIPELINE_H_
 #define NFDT_CORE_DATAGEN_PIPELINE_H_
 
@@ -31,8 +33,8 @@ struct DatagenOptions {
   std::string split;
   PatchOptions patches;
   ProjectionOptions projection;
-  int threads = 0;            // <= 0: all hardware threads
-  bool resume = true;         // keep verified shards of an earlier run
+  int threads = 0;     // <= 0: all hardware threads
+  bool resume = true;  // keep verified shards of an earlier run, same inputs
   ProgressCallback progress;  // called after every sample (may be empty)
 
   absl::Status Validate() const;

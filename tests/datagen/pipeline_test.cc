@@ -114,6 +114,56 @@ TEST(PipelineTest, WritesAReadableDatasetReportsTruthAndResumes) {
   EXPECT_EQ(grown.samples_total, 7);
   ASSERT_OK_AND_ASSIGN(DatasetReader bigger, DatasetReader::Open(o.out_dir));
   EXPECT_EQ(bigger.num_samples(), 7);
+
+  // A capture re-exported under the same name (same sample names, other
+  // contents: one vertex 1 mm higher): subject1's shard is of the old
+  // capture, so it is redone.
+  auto stored_e1 = [&]() -> Eigen::RowVector3f {
+    absl::StatusOr<DatasetReader> r = DatasetReader::Open(o.out_dir);
+    EXPECT_OK(r.status());
+    for (int i = 0; r.ok() && i < r->num_samples(); ++i) {
+      absl::StatusOr<DatasetSample> x = r->LoadSample(i);
+      if (x.ok() && x->subject == "subject1" && x->name == "expressions/e1")
+        return x->subject_expression.row(7);
+    }
+    ADD_FAILURE() << "subject1 expressions/e1 not in the dataset";
+    return Eigen::RowVector3f::Zero();
+  };
+  const Eigen::RowVector3f before = stored_e1();
+  const std::string e1 = world + "/database/subject1/expressions/e1.obj";
+  ASSERT_OK_AND_ASSIGN(Mesh moved, ReadMesh(e1));
+  moved.positions(7, 1) += 1.0;
+  ASSERT_OK(WriteMesh(e1, moved));
+  expected_total = 3;
+  ASSERT_OK_AND_ASSIGN(DatagenSummary reexported, RunDatagen(o));
+  EXPECT_EQ(reexported.subjects_resumed, 1);
+  EXPECT_EQ(reexported.samples, 3);
+  EXPECT_NEAR(stored_e1()(1) - before(1), 1.0, 0.1);
+
+  // Nothing changed: everything is kept. Other projection settings: every
+  // shard is of the old settings and is redone; a shard replaced by another
+  // file behind the run's back is redone too.
+  expected_total = 0;
+  ASSERT_OK_AND_ASSIGN(DatagenSummary same, RunDatagen(o));
+  EXPECT_EQ(same.subjects_resumed, 2);
+  EXPECT_EQ(same.samples, 0);
+  DatagenOptions stronger = o;
+  stronger.projection.regularization *= 2;
+  expected_total = 7;
+  ASSERT_OK_AND_ASSIGN(DatagenSummary resettled, RunDatagen(stronger));
+  EXPECT_EQ(resettled.subjects_resumed, 0);
+  EXPECT_EQ(resettled.samples, 7);
+  const std::string shard0 = o.out_dir + "/" + ShardFileName("subject0");
+  const fs::path kept = fs::path(world) / "kept.nfdtshard";
+  fs::copy_file(shard0, kept);
+  expected_total = 7;
+  ASSERT_OK_AND_ASSIGN(DatagenSummary back, RunDatagen(o));
+  EXPECT_EQ(back.subjects_resumed, 0);
+  fs::copy_file(kept, shard0, fs::copy_options::overwrite_existing);
+  expected_total = 4;
+  ASSERT_OK_AND_ASSIGN(DatagenSummary swapped, RunDatagen(o));
+  EXPECT_EQ(swapped.subjects_resumed, 1);
+  EXPECT_EQ(swapped.samples, 4);
   fs::remove_all(world);
 }
 
