@@ -351,8 +351,13 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
   std::vector<uint64_t> inputs_key(subjects.size());
   // Read even without resume: the rows of subjects this run leaves alone stay.
   InputsLedger inputs = ReadInputsLedger(InputsLedgerPath(options.out_dir));
+  // Every capture file is read once for its key: in parallel, as the reads
+  // and the hashing (2.3 GB for the recipe's 400 people) dominate a resume.
+  ParallelFor(
+      0, static_cast<int>(subjects.size()),
+      [&](int s) { inputs_key[s] = InputsKey(settings, subjects[s]); },
+      options.threads);
   for (size_t s = 0; s < subjects.size(); ++s) {
-    inputs_key[s] = InputsKey(settings, subjects[s]);
     auto made = inputs.find(subjects[s].name);
     if (options.resume && made != inputs.end() &&
         made->second.key == inputs_key[s] &&
