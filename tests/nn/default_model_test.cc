@@ -19,13 +19,15 @@ namespace nfdt {
 namespace {
 
 // A regression guard for the shipped artefact, not the quality target. The
-// model recipes/default_model.sh trains (session 13: the identity prior with
-// the network correcting it) measures 0.713 (static) and 0.652 (sequences)
-// times delta transfer's mean error on this held-out subject; pooled over
-// all 20 held-out subjects it is 0.69x and 0.60x, but the ratio varies per
-// subject, and one subject keeps the test fast. The session-12 model (the
-// network alone) measured 0.929 / 0.907 here, so a model file without its
-// prior, or a broken or mismatched one, lands above this bound.
+// model recipes/default_model.sh trains (session 14: the identity prior with
+// the network correcting it, on the session-14 world) measures 0.684
+// (static) and 0.617 (sequences) times delta transfer's mean error on this
+// held-out subject; pooled over all 20 held-out subjects it is 0.70x and
+// 0.60x, but the ratio varies per subject, and one subject keeps the test
+// fast. On the session-13 world the session-12 model (the network alone)
+// measured 0.929 / 0.907 here, so a model file without its prior, or a
+// broken or mismatched one, lands above this bound; the session-13 model,
+// trained on the older world, measures 0.758 / 0.699 on this one.
 constexpr double kMaxRatioToDelta = 0.85;
 
 struct KindErrors {
@@ -96,15 +98,14 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
 // The paper's protocol (`nfdt eval --dataset`): held-out subjects' database
 // expressions through datagen's projection give the template frames T*; the
 // truth is the captured expression. On all 20 held-out subjects the model
-// measures 0.92x (static) and 0.97x (sequences) delta transfer's mean error
-// there; this pools the first 6 (measured 0.967). A person's own T* already
+// measures 0.92x (static) and 0.95x (sequences) delta transfer's mean error
+// there; this pools the first 6 (measured 0.965). A person's own T* already
 // carries the part of their way of moving that the template's shapes can
 // imitate, and the identity prior (fitted with the template's own
 // performance as template side, what a studio feeds the model) adds that
 // part again; the network, trained with own T* on a quarter of the samples,
-// takes most of it back (the prior alone: 1.08x / 1.10x). models/README.md
-// has every figure. The session-12 model measured 0.885 here, the
-// session-11 model 0.734. Delta transfer itself is 1.0, the bound.
+// takes most of it back. models/README.md has every figure. Delta transfer
+// itself is 1.0, the bound.
 constexpr double kMaxPairsRatioToDelta = 1.0;
 constexpr int kPairsSubjects = 6;
 
