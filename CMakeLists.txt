@@ -32,15 +32,6 @@ find_package(Threads REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-sign-compare)
 
-# Version and build id baked into model files and GetInfo.
-execute_process(COMMAND git rev-parse --short=12 HEAD
-                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE NFDT_GIT_REVISION
-                OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT NFDT_GIT_REVISION)
-  set(NFDT_GIT_REVISION "unknown")
-endif()
-
 include_directories(${CMAKE_SOURCE_DIR})
 
 add_subdirectory(core)
