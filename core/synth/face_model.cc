@@ -484,9 +484,9 @@ ResponseParams ResponseFromTraits(
                                           t[kFaceDepth] - 8 - r.jaw_hinge.z());
   r.jaw_angle_deg =
       24 * (112.0 / chin_distance) * std::exp(0.08 * std::tanh(1.5 * e[0]));
-  // About 2.5-20 mm (10th-90th percentile 2.7-20): longer chins and deeper
-  // faces glide further; the eminence is steeper (about 22-43 deg) for
-  // taller faces.
+  // About 2.3-25 mm (1st-99th percentile; 10th-90th 2.7-20): longer chins
+  // and deeper faces glide further; the eminence is steeper (10th-90th
+  // percentile 22-43 deg) for taller faces.
   r.jaw_glide_mm =
       7.5 * std::exp(1.25 * std::tanh(1.5 * e[9] + 0.8 * z(kChinLength) +
                                       0.5 * z(kFaceDepth)));
