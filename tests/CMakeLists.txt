@@ -29,6 +29,7 @@ add_subdirectory(datagen)
 add_subdirectory(nn)
 add_subdirectory(evaluation)
 add_subdirectory(trainer)
+add_subdirectory(tool)
 add_subdirectory(deploy)
 # The service and the Blender add-on are built with NFDT_BUILD_SERVICE.
 if(NFDT_BUILD_SERVICE)

@@ -42,6 +42,15 @@ inline int Fail(const absl::Status& s) {
              : kExitFailure;
 }
 
+// Options built from the flags that fail their own Validate(): a flag's value
+// is wrong, so the usage exit code, and a pointer to the flags (the message
+// names the option field, e.g. "batch_size" for --batch).
+inline int FailFlags(const absl::Status& s, const std::string& command) {
+  std::fprintf(stderr, "error: %s (see nfdt %s --help)\n",
+               std::string(s.message()).c_str(), command.c_str());
+  return kExitUsage;
+}
+
 // The --threads flag of the commands that run the methods (eval, render):
 // the process's thread budget (core/base/parallel.h), so a job beside a
 // training on a shared machine takes only its share. 0: all cores.

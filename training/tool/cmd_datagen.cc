@@ -71,6 +71,7 @@ int RunDatagenCommand(const std::vector<std::string>& args) {
   o.projection.bounded = !unbounded;
   o.projection.remove_rigid_motion = !no_rigid;
   o.resume = !no_resume;
+  if (absl::Status v = o.Validate(); !v.ok()) return FailFlags(v, "datagen");
   if (!quiet) o.progress = TerminalProgress();
   absl::StatusOr<DatagenSummary> s = RunDatagen(o);
   if (!s.ok()) {

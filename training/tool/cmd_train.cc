@@ -129,6 +129,7 @@ int RunTrain(const std::vector<std::string>& args) {
     if (!sheet.ok()) return Fail(sheet.status());
     o.prompt_sheet = *std::move(sheet);
   }
+  if (absl::Status v = o.Validate(); !v.ok()) return FailFlags(v, "train");
   if (o.notes.empty()) o.notes = "nfdt train " + absl::StrJoin(args, " ");
   if (!quiet) o.progress = TerminalProgress();
   absl::StatusOr<trainer::TrainerSummary> s = trainer::Train(o);

@@ -1,0 +1,43 @@
+#!/bin/bash
+# The nfdt tool's exit codes, what a farm job or a script branches on:
+# 0 done, 1 failed (a file, the data), 2 bad flags (a flag's name or value,
+# including option values the command's own validation refuses), each with
+# an "error:" line that names what is wrong.
+#   exit_codes_test.sh NFDT_BINARY
+set -u
+nfdt=$1
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+failures=0
+
+# expect CODE PATTERN ARGS...: nfdt ARGS exits CODE with PATTERN on stderr.
+expect() {
+  local code=$1 pattern=$2
+  shift 2
+  "$nfdt" "$@" >"$work/out" 2>"$work/err"
+  local got=$?
+  if [ "$got" -ne "$code" ] || ! grep -q -- "$pattern" "$work/err"; then
+    echo "FAIL: nfdt $* exited $got (want $code), stderr:" >&2
+    cat "$work/err" >&2
+    failures=$((failures + 1))
+  fi
+}
+
+expect 2 "unknown command" no-such-command
+expect 2 "error: .*--no-such-flag" train --no-such-flag
+expect 2 "batch_size must be >= 1 (see nfdt train --help)" \
+  train --dataset "$work/none" --out "$work/m.nfdt" --batch 0
+expect 2 "num_patches must be >= 1.*(see nfdt datagen --help)" \
+  datagen --template "$work/rig" --database "$work/db" --out "$work/ds" \
+  --patches 0
+expect 2 "--split: 'train' or 'heldout'" \
+  datagen --template "$work/rig" --database "$work/db" --out "$work/ds" \
+  --split both
+# Valid flags, missing data: a failure, not a usage error.
+expect 1 "$work/rig" \
+  datagen --template "$work/rig" --database "$work/db" --out "$work/ds"
+expect 1 "$work/none" \
+  train --dataset "$work/none" --out "$work/m.nfdt" --quiet
+
+[ "$failures" -eq 0 ] && echo "nfdt exit codes: all as documented"
+exit "$failures"
