@@ -7,8 +7,8 @@
 //   DATASET/<subject>.nfdtshard    one shard per subject (binary, below)
 //   DATASET/template_neutral.obj   the same template neutral as a mesh file
 //                                  (written by `nfdt datagen`, not read here)
-//   DATASET/inputs.tsv, truth.tsv  datagen's resume ledgers (what made each
-//                                  shard; its comparison with the truth),
+//   DATASET/shards.tsv             datagen's resume ledger (what made each
+//                                  shard, its comparison with the truth),
 //                                  not read here
 //
 // Shard format, version 1 (all integers little-endian, floats IEEE float32):

@@ -39,97 +39,62 @@ long long PointCacheFrames(const std::string& path) {
   return samples > 0 ? samples : 0;
 }
 
-// Each finished shard's comparison with the truth, kept beside the shards in
-// truth.tsv (subject, truth samples, summed |T~ - truth| and |T* - truth| in
-// mm, truth folder), so that a resumed run reports the whole dataset and not
-// only the subjects it wrote.
-struct TruthRow {
-  int samples = 0;
+// What made each finished shard and how it compared with the truth, one row
+// per subject in shards.tsv beside the shards: subject, inputs key and the
+// shard's whole-file checksum (hex), truth samples, summed |T~ - truth| and
+// |T* - truth| in mm, truth folder. A shard is resumed only when this run's
+// inputs key for its subject is the recorded one and the shard on disk is
+// the one recorded: the key covers the template rig, every patch and
+// projection setting and the bytes of each of the subject's capture files,
+// so a re-exported capture (same name, new contents), another rig or other
+// datagen flags redo the shard instead of mixing old T* into the dataset; a
+// shard without a row is redone. The truth columns let a resumed run report
+// the whole dataset, not only the subjects it wrote.
+struct ShardRow {
+  uint64_t inputs_key = 0;
+  uint64_t checksum = 0;
+  int truth_samples = 0;
   double delta_sum_mm = 0;
   double patch_sum_mm = 0;
   std::string truth_dir;
 };
-using TruthLedger = std::map<std::string, TruthRow>;
+using ShardLedger = std::map<std::string, ShardRow>;
 
-fs::path TruthLedgerPath(const std::string& out_dir) {
-  return fs::path(out_dir) / "truth.tsv";
+fs::path ShardLedgerPath(const std::string& out_dir) {
+  return fs::path(out_dir) / "shards.tsv";
 }
 
-// A missing file is an empty ledger; malformed lines are skipped (the
-// ledger only feeds the report).
-TruthLedger ReadTruthLedger(const fs::path& path) {
-  TruthLedger ledger;
+// A missing file is an empty ledger; a malformed line is no row (its shard is
+// redone).
+ShardLedger ReadShardLedger(const fs::path& path) {
+  ShardLedger ledger;
   std::ifstream in(path);
   std::string line;
   while (std::getline(in, line)) {
     std::vector<std::string> f = absl::StrSplit(line, '\t');
-    TruthRow row;
-    if (f.size() != 5 || !absl::SimpleAtoi(f[1], &row.samples) ||
-        !absl::SimpleAtod(f[2], &row.delta_sum_mm) ||
-        !absl::SimpleAtod(f[3], &row.patch_sum_mm))
+    ShardRow row;
+    if (f.size() != 7 || !absl::SimpleHexAtoi(f[1], &row.inputs_key) ||
+        !absl::SimpleHexAtoi(f[2], &row.checksum) ||
+        !absl::SimpleAtoi(f[3], &row.truth_samples) ||
+        !absl::SimpleAtod(f[4], &row.delta_sum_mm) ||
+        !absl::SimpleAtod(f[5], &row.patch_sum_mm))
       continue;
-    row.truth_dir = f[4];
+    row.truth_dir = f[6];
     ledger[f[0]] = row;
   }
   return ledger;
 }
 
-absl::Status WriteTruthLedger(const fs::path& path, const TruthLedger& ledger) {
+absl::Status WriteShardLedger(const fs::path& path, const ShardLedger& ledger) {
   std::string text;
   for (const auto& [subject, row] : ledger) {
     if (subject.find_first_of("\t\n") != std::string::npos ||
         row.truth_dir.find_first_of("\t\n") != std::string::npos)
       continue;
-    absl::StrAppendFormat(&text, "%s\t%d\t%.17g\t%.17g\t%s\n", subject,
-                          row.samples, row.delta_sum_mm, row.patch_sum_mm,
+    absl::StrAppendFormat(&text, "%s\t%s\t%s\t%d\t%.17g\t%.17g\t%s\n", subject,
+                          HashToHex(row.inputs_key), HashToHex(row.checksum),
+                          row.truth_samples, row.delta_sum_mm, row.patch_sum_mm,
                           row.truth_dir);
-  }
-  return WriteFileAtomically(path.string(), text);
-}
-
-// What made each finished shard, kept beside the shards in inputs.tsv
-// (subject, inputs key, the shard's whole-file checksum; hex). A shard is
-// resumed only when this run's inputs key for its subject is the recorded one
-// and the shard on disk is the one recorded: the key covers the template
-// rig, every patch and projection setting and the bytes of each of the
-// subject's capture files, so a re-exported capture (same name, new
-// contents), another rig or other datagen flags redo the shard instead of
-// mixing old T* into the dataset. A shard without a row (written before the
-// ledger existed) is redone.
-struct InputsRow {
-  uint64_t key = 0;
-  uint64_t checksum = 0;
-};
-using InputsLedger = std::map<std::string, InputsRow>;
-
-fs::path InputsLedgerPath(const std::string& out_dir) {
-  return fs::path(out_dir) / "inputs.tsv";
-}
-
-// A missing file is an empty ledger; a malformed line is no row (its shard is
-// redone).
-InputsLedger ReadInputsLedger(const fs::path& path) {
-  InputsLedger ledger;
-  std::ifstream in(path);
-  std::string line;
-  while (std::getline(in, line)) {
-    std::vector<std::string> f = absl::StrSplit(line, '\t');
-    InputsRow row;
-    if (f.size() != 3 || !absl::SimpleHexAtoi(f[1], &row.key) ||
-        !absl::SimpleHexAtoi(f[2], &row.checksum))
-      continue;
-    ledger[f[0]] = row;
-  }
-  return ledger;
-}
-
-absl::Status WriteInputsLedger(const fs::path& path,
-                               const InputsLedger& ledger) {
-  std::string text;
-  for (const auto& [subject, row] : ledger) {
-    if (subject.find_first_of("\t\n") != std::string::npos) continue;
-    absl::StrAppend(&text, subject, "\t", HashToHex(row.key), "\t",
-                    HashToHex(row.checksum), "\n");
   }
   return WriteFileAtomically(path.string(), text);
 }
@@ -350,7 +315,7 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
       SettingsKey(rig, options.patches, options.projection);
   std::vector<uint64_t> inputs_key(subjects.size());
   // Read even without resume: the rows of subjects this run leaves alone stay.
-  InputsLedger inputs = ReadInputsLedger(InputsLedgerPath(options.out_dir));
+  ShardLedger ledger = ReadShardLedger(ShardLedgerPath(options.out_dir));
   // Every capture file is read once for its key: in parallel, as the reads
   // and the hashing (2.3 GB for the recipe's 400 people) dominate a resume.
   ParallelFor(
@@ -358,9 +323,9 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
       [&](int s) { inputs_key[s] = InputsKey(settings, subjects[s]); },
       options.threads);
   for (size_t s = 0; s < subjects.size(); ++s) {
-    auto made = inputs.find(subjects[s].name);
-    if (options.resume && made != inputs.end() &&
-        made->second.key == inputs_key[s] &&
+    auto made = ledger.find(subjects[s].name);
+    if (options.resume && made != ledger.end() &&
+        made->second.inputs_key == inputs_key[s] &&
         writer.AdoptFinishedShard(subjects[s].name, &expected_samples[s],
                                   made->second.checksum)) {
       resumed[s] = true;
@@ -371,9 +336,6 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
       total += PointCacheFrames(p);
     }
   }
-  TruthLedger ledger;
-  if (options.resume)
-    ledger = ReadTruthLedger(TruthLedgerPath(options.out_dir));
   ProgressClock clock;
   std::atomic<long long> done{0};
   std::mutex progress_mutex;
@@ -390,12 +352,13 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
       ++summary.subjects_resumed;
       auto known = ledger.find(entry.name);
       if (!truth_dir.empty() && known != ledger.end() &&
-          known->second.truth_dir == truth_dir && known->second.samples > 0) {
-        const TruthRow& row = known->second;
-        report.truth_samples = row.samples;
-        report.mean_delta_error_mm = row.delta_sum_mm / row.samples;
-        report.mean_patch_error_mm = row.patch_sum_mm / row.samples;
-        summary.truth_samples += row.samples;
+          known->second.truth_dir == truth_dir &&
+          known->second.truth_samples > 0) {
+        const ShardRow& row = known->second;
+        report.truth_samples = row.truth_samples;
+        report.mean_delta_error_mm = row.delta_sum_mm / row.truth_samples;
+        report.mean_patch_error_mm = row.patch_sum_mm / row.truth_samples;
+        summary.truth_samples += row.truth_samples;
         delta_err_sum += row.delta_sum_mm;
         patch_err_sum += row.patch_sum_mm;
       }
@@ -545,16 +508,18 @@ absl::StatusOr<DatagenSummary> RunDatagen(const DatagenOptions& options) {
         ReadShardInfo(
             (fs::path(options.out_dir) / ShardFileName(entry.name)).string(),
             /*verify_checksum=*/false));
-    inputs[entry.name] = {inputs_key[s], written.checksum};
-    NFDT_RETURN_IF_ERROR(
-        WriteInputsLedger(InputsLedgerPath(options.out_dir), inputs));
+    ShardRow row;
+    row.inputs_key = inputs_key[s];
+    row.checksum = written.checksum;
     if (s_truth > 0) {
-      ledger[entry.name] = {s_truth, s_delta, s_patch, truth_dir};
-    } else {
-      ledger.erase(entry.name);
+      row.truth_samples = s_truth;
+      row.delta_sum_mm = s_delta;
+      row.patch_sum_mm = s_patch;
+      row.truth_dir = truth_dir;
     }
+    ledger[entry.name] = row;
     NFDT_RETURN_IF_ERROR(
-        WriteTruthLedger(TruthLedgerPath(options.out_dir), ledger));
+        WriteShardLedger(ShardLedgerPath(options.out_dir), ledger));
 
     report.samples = samples;
     if (samples > 0) {

@@ -2,7 +2,7 @@
 // frame of every subject is projected onto the template's patch model and
 // written as one shard per subject (see dataset.h). Resumable: whole shards
 // of an earlier run are verified and kept when they were made from the same
-// rig, settings and capture files (the dataset's inputs.tsv records a key of
+// rig, settings and capture files (the dataset's shards.tsv records a key of
 // them per shard).
 #ifndef NFDT_CORE_DATAGEN_PIPELINE_H_
 #define NFDT_CORE_DATAGEN_PIPELINE_H_
