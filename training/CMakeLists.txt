@@ -13,6 +13,7 @@ add_executable(nfdt
   tool/cmd_synth.cc
   tool/cmd_train.cc
   tool/cmd_transfer.cc
+  tool/methods.cc
 )
 target_link_libraries(nfdt PRIVATE
   nfdt_base nfdt_geometry nfdt_io nfdt_synth nfdt_render nfdt_datagen nfdt_nn

@@ -8,6 +8,7 @@ add_library(nfdt_geometry
   delta_transfer.cc
   deformation_transfer.cc
   metrics.cc
+  template_match.cc
 )
 target_link_libraries(nfdt_geometry PUBLIC nfdt_base Eigen3::Eigen
   absl::status absl::statusor absl::strings absl::str_format)

@@ -113,6 +113,10 @@ DeformationTransferSolver::Create(const Mesh& template_neutral,
       new DeformationTransferSolver());
   DeformationTransferSolver& s = *solver;
   s.options_ = options;
+  if (!options.anchor_vertices.empty()) {
+    s.listed_.assign(nv, 0);
+    for (int a : options.anchor_vertices) s.listed_[a] = 1;
+  }
   s.template_neutral_ = template_neutral.positions;
   s.target_neutral_ = target_neutral;
   s.summary_.vertices = nv;
@@ -181,6 +185,7 @@ DeformationTransferSolver::Create(const Mesh& template_neutral,
     if (part_of_root[r] < 0) {
       part_of_root[r] = parts++;  // first vertex of a part is pinned
       s.part_of_vertex_[v] = part_of_root[r];
+      s.pinned_of_part_.push_back(v);
       continue;
     }
     s.part_of_vertex_[v] = part_of_root[r];
@@ -193,8 +198,9 @@ DeformationTransferSolver::Create(const Mesh& template_neutral,
   d << -1, 1, 0, 0, -1, 0, 1, 0, -1, 0, 0, 1;
   s.template_inverse_.resize(nt);
   s.target_operator_.resize(nt);
-  std::vector<Eigen::Triplet<double>> entries;
+  std::vector<Eigen::Triplet<double>> entries, all_entries;
   entries.reserve(static_cast<size_t>(nt) * 9);
+  all_entries.reserve(static_cast<size_t>(nt) * 9);
   for (int j = 0; j < nt; ++j) {
     const int a = s.triangles_(j, 0), b = s.triangles_(j, 1),
               c = s.triangles_(j, 2);
@@ -214,6 +220,8 @@ DeformationTransferSolver::Create(const Mesh& template_neutral,
     s.target_operator_[j] = elim * g.transpose();
     const int corner[3] = {a, b, c};
     for (int p = 0; p < 3; ++p) {
+      for (int q = 0; q < 3; ++q)
+        all_entries.emplace_back(corner[p], corner[q], local(p, q));
       const int up = s.unknown_of_vertex_[corner[p]];
       if (up < 0) continue;
       for (int q = 0; q < 3; ++q) {
@@ -223,6 +231,8 @@ DeformationTransferSolver::Create(const Mesh& template_neutral,
       }
     }
   }
+  s.system_.resize(nv, nv);
+  s.system_.setFromTriplets(all_entries.begin(), all_entries.end());
   if (s.num_unknowns_ > 0) {
     Eigen::SparseMatrix<double> system(s.num_unknowns_, s.num_unknowns_);
     system.setFromTriplets(entries.begin(), entries.end());
@@ -240,12 +250,84 @@ DeformationTransferSolver::Create(const Mesh& template_neutral,
   return solver;
 }
 
+bool DeformationTransferSolver::IsUnmoved(const Positions& template_frame,
+                                          int v) const {
+  if (!listed_.empty()) return listed_[v] != 0;
+  const double thr = options_.static_threshold_mm;
+  return (template_frame.row(v) - template_neutral_.row(v)).squaredNorm() <=
+         thr * thr;
+}
+
+std::vector<int> DeformationTransferSolver::HeldVertices(
+    const Positions& template_frame) const {
+  std::vector<int> held;
+  if (options_.placement !=
+      DeformationTransferOptions::Placement::kFixedVertices)
+    return held;
+  const int nv = static_cast<int>(template_neutral_.rows());
+  for (int v = 0; v < nv; ++v) {
+    if (part_of_vertex_[v] >= 0 && IsUnmoved(template_frame, v))
+      held.push_back(v);
+  }
+  return held;
+}
+
+absl::StatusOr<std::shared_ptr<const DeformationTransferSolver::Factor>>
+DeformationTransferSolver::FactorWithout(const std::vector<int>& held,
+                                         std::vector<int>* unknown) const {
+  const int nv = static_cast<int>(template_neutral_.rows());
+  std::vector<char> part_held(pinned_of_part_.size(), 0);
+  std::vector<char> is_held(nv, 0);
+  for (int v : held) {
+    is_held[v] = 1;
+    part_held[part_of_vertex_[v]] = 1;
+  }
+  unknown->assign(nv, -1);
+  int count = 0;
+  for (int v = 0; v < nv; ++v) {
+    const int p = part_of_vertex_[v];
+    if (p < 0 || is_held[v]) continue;
+    if (!part_held[p] && pinned_of_part_[p] == v) continue;
+    (*unknown)[v] = count++;
+  }
+  {
+    std::lock_guard<std::mutex> lock(cache_mutex_);
+    auto it = cache_.find(held);
+    if (it != cache_.end()) return it->second;
+  }
+  std::vector<Eigen::Triplet<double>> entries;
+  for (int k = 0; k < system_.outerSize(); ++k) {
+    for (Eigen::SparseMatrix<double>::InnerIterator it(system_, k); it; ++it) {
+      const int r = (*unknown)[it.row()], c = (*unknown)[it.col()];
+      if (r >= 0 && c >= 0) entries.emplace_back(r, c, it.value());
+    }
+  }
+  Eigen::SparseMatrix<double> reduced(count, count);
+  reduced.setFromTriplets(entries.begin(), entries.end());
+  auto factor = std::make_shared<Factor>();
+  if (count > 0) {
+    factor->compute(reduced);
+    if (factor->info() != Eigen::Success) {
+      return absl::InvalidArgumentError(
+          "deformation transfer: the system with the unmoved vertices held "
+          "could not be factored (target neutral too degenerate)");
+    }
+  }
+  std::lock_guard<std::mutex> lock(cache_mutex_);
+  // Sequences and rigs rarely repeat a set beyond a few frames: a small
+  // cache bounds the memory.
+  if (cache_.size() >= 32) cache_.clear();
+  cache_.emplace(held, factor);
+  return std::shared_ptr<const Factor>(factor);
+}
+
 absl::StatusOr<Positions> DeformationTransferSolver::Solve(
     const Positions& template_frame) const {
   const int nv = static_cast<int>(template_neutral_.rows());
   NFDT_RETURN_IF_ERROR(CheckFrame(template_frame, nv, 0));
   const int nt = static_cast<int>(triangles_.rows());
-  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(num_unknowns_, 3);
+  // Right-hand side per vertex: sum over its triangles of H q.
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(nv, 3);
   for (int j = 0; j < nt; ++j) {
     const int corner[3] = {triangles_(j, 0), triangles_(j, 1),
                            triangles_(j, 2)};
@@ -254,21 +336,51 @@ absl::StatusOr<Positions> DeformationTransferSolver::Solve(
         template_inverse_[j];
     // Columns: coordinates; rows: the triangle's corners.
     const Eigen::Matrix3d local = target_operator_[j] * q.transpose();
-    for (int p = 0; p < 3; ++p) {
-      const int u = unknown_of_vertex_[corner[p]];
-      if (u >= 0) rhs.row(u) += local.row(p);
-    }
+    for (int p = 0; p < 3; ++p) rhs.row(corner[p]) += local.row(p);
   }
+  const std::vector<int> held = HeldVertices(template_frame);
   Positions aligned = Positions::Zero(nv, 3);
-  if (num_unknowns_ > 0) {
-    const Eigen::MatrixXd x = ldlt_.solve(rhs);
-    for (int v = 0; v < nv; ++v) {
-      const int u = unknown_of_vertex_[v];
-      if (u >= 0) aligned.row(v) = x.row(u);
+  if (held.empty()) {
+    if (num_unknowns_ > 0) {
+      Eigen::MatrixXd b(num_unknowns_, 3);
+      for (int v = 0; v < nv; ++v) {
+        const int u = unknown_of_vertex_[v];
+        if (u >= 0) b.row(u) = rhs.row(v);
+      }
+      const Eigen::MatrixXd x = ldlt_.solve(b);
+      for (int v = 0; v < nv; ++v) {
+        const int u = unknown_of_vertex_[v];
+        if (u >= 0) aligned.row(v) = x.row(u);
+      }
+    }
+  } else {
+    std::vector<int> unknown;
+    NFDT_ASSIGN_OR_RETURN(std::shared_ptr<const Factor> factor,
+                          FactorWithout(held, &unknown));
+    // Held vertices at the target's neutral (in the template's frame);
+    // their columns move to the right-hand side.
+    Eigen::MatrixXd fixed = Eigen::MatrixXd::Zero(nv, 3);
+    for (int v : held) {
+      fixed.row(v) = target_neutral_.row(v) * to_template_.transpose();
+      aligned.row(v) = fixed.row(v);
+    }
+    const Eigen::MatrixXd moved_rhs = rhs - system_ * fixed;
+    int count = 0;
+    for (int u : unknown) count += u >= 0;
+    if (count > 0) {
+      Eigen::MatrixXd b(count, 3);
+      for (int v = 0; v < nv; ++v) {
+        if (unknown[v] >= 0) b.row(unknown[v]) = moved_rhs.row(v);
+      }
+      const Eigen::MatrixXd x = factor->solve(b);
+      for (int v = 0; v < nv; ++v) {
+        if (unknown[v] >= 0) aligned.row(v) = x.row(unknown[v]);
+      }
     }
   }
   // Back to the target frame (aligned = target * R^T).
   Positions result = aligned * to_template_;
+  for (int v : held) result.row(v) = target_neutral_.row(v);  // exactly
   const Positions template_displacement =
       (template_frame - template_neutral_) * to_template_;
 
@@ -277,13 +389,8 @@ absl::StatusOr<Positions> DeformationTransferSolver::Solve(
   std::vector<Eigen::RowVector3d> sum_all(parts, Eigen::RowVector3d::Zero());
   std::vector<Eigen::RowVector3d> sum_anchor(parts, Eigen::RowVector3d::Zero());
   std::vector<int> count_all(parts, 0), count_anchor(parts, 0);
-  std::vector<char> is_anchor;
-  if (!options_.anchor_vertices.empty()) {
-    is_anchor.assign(nv, 0);
-    for (int a : options_.anchor_vertices) is_anchor[a] = 1;
-  }
-  const double thr2 =
-      options_.static_threshold_mm * options_.static_threshold_mm;
+  std::vector<char> part_held(parts, 0);
+  for (int v : held) part_held[part_of_vertex_[v]] = 1;
   for (int v = 0; v < nv; ++v) {
     const int p = part_of_vertex_[v];
     if (p < 0) continue;
@@ -293,19 +400,19 @@ absl::StatusOr<Positions> DeformationTransferSolver::Solve(
         target_neutral_.row(v) + template_displacement.row(v) - result.row(v);
     sum_all[p] += gap;
     ++count_all[p];
-    const bool anchor = is_anchor.empty()
-                            ? (template_frame.row(v) - template_neutral_.row(v))
-                                      .squaredNorm() <= thr2
-                            : is_anchor[v] != 0;
-    if (anchor) {
+    if (IsUnmoved(template_frame, v)) {
       sum_anchor[p] += gap;
       ++count_anchor[p];
     }
   }
   std::vector<Eigen::RowVector3d> shift(parts);
   for (int p = 0; p < parts; ++p) {
-    shift[p] = count_anchor[p] >= 3 ? sum_anchor[p] / count_anchor[p]
-                                    : sum_all[p] / std::max(count_all[p], 1);
+    if (part_held[p]) {
+      shift[p].setZero();  // placed by its held vertices
+    } else {
+      shift[p] = count_anchor[p] >= 3 ? sum_anchor[p] / count_anchor[p]
+                                      : sum_all[p] / std::max(count_all[p], 1);
+    }
   }
   for (int v = 0; v < nv; ++v) {
     const int p = part_of_vertex_[v];

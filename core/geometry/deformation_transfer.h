@@ -13,19 +13,25 @@
 // and the result is rotated back: a rigid motion of the target moves the
 // result rigidly.
 //
-// Translation. The energy fixes shape only, up to one translation per
-// connected part. Each part is placed so that the mean displacement of its
-// anchor vertices equals the template's mean displacement of the same
-// vertices (rotated into the target frame). Anchors are the vertices the
-// template moves by at most `static_threshold_mm` in that frame (the back of
-// the head, the neck: the region the template does not move), or a fixed
-// list `anchor_vertices` when given; a part with fewer than three anchors
-// uses all its vertices. Consequently a target equal to the template
-// reproduces the template frame (any deformation), a similarity motion of
-// the template (x -> sRx + t) transfers as the same similarity to any target,
-// and any affine motion x -> Ax + t transfers exactly where the target's
-// triangles are parallel to the template's (Sumner's fourth vertex follows
-// the deformed normal, not A, so out of the plane a shear is least squares).
+// Translation and the still region. The energy fixes shape only, up to one
+// translation per connected part. By default (Placement::kFixedVertices, as
+// implementations used on blendshapes run it) the template's unmoved
+// vertices of a frame hold the target's neutral positions as hard
+// constraints: those displaced by at most `static_threshold_mm` in the
+// template's frame (the back of the head, the neck), or the fixed list
+// `anchor_vertices` when given; the system over the remaining vertices is
+// factored per distinct set (cached). A part with no such vertex, and every
+// part under Placement::kAnchorMean (Sumner and Popovic's unconstrained
+// solve), is placed so that the mean displacement of its anchor vertices
+// (the same set) equals the template's mean displacement there (rotated
+// into the target frame); a part with fewer than three anchors uses all its
+// vertices. Consequently, with either placement, a target equal to the
+// template reproduces the template frame, and any affine motion of a part
+// with no unmoved vertex transfers exactly where the target's triangles are
+// parallel to the template's (Sumner's fourth vertex follows the deformed
+// normal, not A, so out of the plane a shear is least squares); under
+// kAnchorMean a similarity motion of the template transfers as the same
+// similarity to any target.
 //
 // Bad input. Quads and n-gons are fan-triangulated. Triangles of (near) zero
 // area in either neutral carry no gradient and are left out (counted in the
@@ -35,7 +41,9 @@
 #ifndef NFDT_CORE_GEOMETRY_DEFORMATION_TRANSFER_H_
 #define NFDT_CORE_GEOMETRY_DEFORMATION_TRANSFER_H_
 
+#include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -48,13 +56,18 @@
 namespace nfdt {
 
 struct DeformationTransferOptions {
+  // How each part's translation (and the still region) is fixed; see the
+  // file comment.
+  enum class Placement { kFixedVertices, kAnchorMean };
+  Placement placement = Placement::kFixedVertices;
   // A triangle whose area is below this fraction of the mean triangle area
   // (in either neutral) is left out of the energy.
   double degenerate_area_fraction = 1e-10;
-  // Anchor threshold: template vertices displaced by at most this (mm) in a
-  // frame are anchors for that frame's translation.
+  // Template vertices displaced by at most this (mm) in a frame are that
+  // frame's unmoved vertices: held (kFixedVertices) or anchors (kAnchorMean).
   double static_threshold_mm = 1e-3;
-  // When non-empty, these vertices are the anchors for every frame instead.
+  // When non-empty, these vertices are the unmoved ones for every frame
+  // instead.
   std::vector<int> anchor_vertices;
   // Threads for SolveFrames (<= 0: all hardware threads).
   int threads = 0;
@@ -109,11 +122,29 @@ class DeformationTransferSolver {
   // the triangle's three corner contributions of the right-hand side.
   std::vector<Eigen::Matrix3d> template_inverse_;
   std::vector<Eigen::Matrix3d> target_operator_;
+  using Factor = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>;
+  // The frame's held vertices (kFixedVertices): its unmoved vertices in
+  // parts that have any, in vertex order. Empty under kAnchorMean.
+  std::vector<int> HeldVertices(const Positions& template_frame) const;
+  // The factor of the system over the vertices neither held nor pinned
+  // (`unknown` numbers them, -1 otherwise), cached per held set.
+  absl::StatusOr<std::shared_ptr<const Factor>> FactorWithout(
+      const std::vector<int>& held, std::vector<int>* unknown) const;
+  // Per template frame: the unmoved-vertex test (threshold or list).
+  bool IsUnmoved(const Positions& template_frame, int v) const;
+
   std::vector<int> unknown_of_vertex_;  // -1: pinned or unconstrained
   std::vector<int> part_of_vertex_;     // -1: unconstrained
+  std::vector<int> pinned_of_part_;     // the vertex each part pins at 0
   std::vector<char> constrained_;       // vertex in a kept triangle
+  std::vector<char> listed_;            // anchor_vertices as a mask
   int num_unknowns_ = 0;
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt_;
+  Factor ldlt_;  // every part pinned at one vertex (nothing held)
+  // The #V by #V system over all vertices (rows of unconstrained ones
+  // empty), for the held-vertex solves.
+  Eigen::SparseMatrix<double> system_;
+  mutable std::mutex cache_mutex_;
+  mutable std::map<std::vector<int>, std::shared_ptr<const Factor>> cache_;
 };
 
 // One shot: factors and solves every frame.

@@ -76,6 +76,7 @@ class TorchEngine : public Engine {
     info_.attention = c.AttentionLabel();
     info_.width = c.width;
     info_.blocks = c.blocks;
+    info_.identity_prior = c.identity_prior;
     info_.validation_error_mm = p.validation_error_mm;
     model_.weights.clear();  // resident in the network now
     model_.weights.shrink_to_fit();
@@ -244,21 +245,28 @@ class TorchEngine : public Engine {
         }
       }
       torch::Tensor result;
-      NFDT_RETURN_IF_ERROR(nn::CatchTorch("transfer", [&] {
-        torch::NoGradGuard no_grad;
-        torch::Tensor x =
-            torch::from_blob(features.data(), {count, nt, nn::kFeatureChannels},
-                             torch::kFloat32)
-                .to(device_);
-        torch::Tensor p;
-        if (prior)
-          p = torch::from_blob(prior_displacement.data(), {count, nt, 3},
-                               torch::kFloat32)
-                  .to(device_);
-        result = net_->Decode(x, target->code.expand({count, -1, -1}), p)
-                     .to(torch::kCPU, torch::kFloat64)
+      if (options_.output == EngineOptions::Output::kIdentityPriorOnly) {
+        result = torch::from_blob(prior_displacement.data(), {count, nt, 3},
+                                  torch::kFloat32)
+                     .to(torch::kFloat64)
                      .contiguous();
-      }));
+      } else {
+        NFDT_RETURN_IF_ERROR(nn::CatchTorch("transfer", [&] {
+          torch::NoGradGuard no_grad;
+          torch::Tensor x = torch::from_blob(features.data(),
+                                             {count, nt, nn::kFeatureChannels},
+                                             torch::kFloat32)
+                                .to(device_);
+          torch::Tensor p;
+          if (prior)
+            p = torch::from_blob(prior_displacement.data(), {count, nt, 3},
+                                 torch::kFloat32)
+                    .to(device_);
+          result = net_->Decode(x, target->code.expand({count, -1, -1}), p)
+                       .to(torch::kCPU, torch::kFloat64)
+                       .contiguous();
+        }));
+      }
       const double* r = result.data_ptr<double>();
       for (int b = 0; b < count; ++b) {
         Positions d(nt, 3);
@@ -405,6 +413,12 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Load(
         model_path, ": config vertex_codes ", model.config.vertex_codes,
         " is not the template's vertex count ",
         model.template_rig.neutral.num_vertices()));
+  if (options.output == EngineOptions::Output::kIdentityPriorOnly &&
+      model.config.identity_prior == 0)
+    return absl::FailedPreconditionError(
+        absl::StrCat(model_path,
+                     ": the model has no identity prior (trained without "
+                     "--identity-prior), so there is no prior-only output"));
   nn::ShapeTransformer net{nullptr};
   NFDT_RETURN_IF_ERROR(nn::CatchTorch(
       model_path, [&] { net = nn::ShapeTransformer(model.config); }));

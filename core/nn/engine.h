@@ -29,6 +29,13 @@ struct EngineOptions {
   // Non-zero: refuse a model trained for another template topology
   // (TopologyHash of the expected template neutral).
   uint64_t expected_template_topology = 0;
+  // What Transfer returns. kModel: the model as trained (with an identity
+  // prior, the prior plus the network's correction). kIdentityPriorOnly:
+  // the model's closed-form identity prior alone, the network's output
+  // left out (for evaluation rows and guards; Load refuses a model without
+  // a prior with FAILED_PRECONDITION).
+  enum class Output { kModel, kIdentityPriorOnly };
+  Output output = Output::kModel;
 
   absl::Status Validate() const;
 };
@@ -43,6 +50,7 @@ struct ModelInfo {
   std::string device;         // where it runs
   std::string attention;      // "full" or "induced(m)"
   int width = 0, blocks = 0;
+  int identity_prior = 0;  // components of its identity prior; 0: none
   double validation_error_mm = -1;
 };
 

@@ -48,6 +48,8 @@ absl::Status ModelConfig::Validate() const {
     return bad("identity_prior", "must be in [0, 1024]");
   if (identity_prior > 0 && !delta_skip)
     return bad("identity_prior", "needs delta_skip");
+  if (prior_input && identity_prior == 0)
+    return bad("prior_input", "needs identity_prior");
   return absl::OkStatus();
 }
 
@@ -62,7 +64,7 @@ std::string ModelConfig::Serialize() const {
       "inducing=%d\nquery_chunk=%d\ndelta_skip=%d\n"
       "displacement_scale_mm=%.17g\nposition_scale_mm=%.17g\n"
       "center_mm=%.17g,%.17g,%.17g\ncorrection_gate_mm=%.17g\n"
-      "position_bands=%d\n%s%s%s%s%s",
+      "position_bands=%d\n%s%s%s%s%s%s",
       width, blocks, heads, mlp_ratio, attention, inducing, query_chunk,
       delta_skip ? 1 : 0, displacement_scale_mm, position_scale_mm,
       center_mm[0], center_mm[1], center_mm[2], correction_gate_mm,
@@ -75,7 +77,8 @@ std::string ModelConfig::Serialize() const {
                         : "",
       vertex_codes > 0 ? absl::StrCat("vertex_codes=", vertex_codes, "\n") : "",
       identity_prior > 0 ? absl::StrCat("identity_prior=", identity_prior, "\n")
-                         : "");
+                         : "",
+      prior_input ? "prior_input=1\n" : "");
 }
 
 absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
@@ -140,6 +143,10 @@ absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
       s = to_int(&c.vertex_codes);
     } else if (key == "identity_prior") {  // absent in older files: 0
       s = to_int(&c.identity_prior);
+    } else if (key == "prior_input") {  // absent in older files: false
+      int v = 0;
+      s = to_int(&v);
+      c.prior_input = v != 0;
     } else if (key == "center_mm") {
       std::vector<std::string> xyz = absl::StrSplit(value, ',');
       if (xyz.size() != 3)

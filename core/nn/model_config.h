@@ -81,6 +81,10 @@ struct ModelConfig {
   // to its prediction instead of to delta transfer (an untrained network is
   // the prior). The model file holds the prior. 0 = off (older files).
   int identity_prior = 0;
+  // With identity_prior: the template MLP also reads the prior's normalised
+  // displacement at each token (3 channels), so the network sees what it
+  // corrects instead of only adding to it. false = off (older files).
+  bool prior_input = false;
   // Positions enter the encoders with sin/cos(2^k pi p) for k < bands of the
   // normalised position p (a Fourier encoding: an MLP over raw coordinates
   // only draws smooth fields; the corrections are local, a few mm wide).
@@ -97,7 +101,8 @@ struct ModelConfig {
   std::string AttentionLabel() const;
 
   // One "key=value" line per field (linear_map, identity_code,
-  // identity_rank, vertex_codes and identity_prior only when on); Parse accepts
+  // identity_rank, vertex_codes, identity_prior and prior_input only when
+  // on); Parse accepts
   // exactly that text (unknown keys are an error naming the key).
   std::string Serialize() const;
   static absl::StatusOr<ModelConfig> Parse(const std::string& text);

@@ -127,7 +127,8 @@ torch::Tensor BlockImpl::forward(torch::Tensor x) {
 
 ShapeTransformerImpl::ShapeTransformerImpl(const ModelConfig& c) : config(c) {
   const int64_t d = c.width;
-  template_mlp = register_module("template_mlp", TokenMlp(EncoderInputs(c), d));
+  template_mlp = register_module(
+      "template_mlp", TokenMlp(EncoderInputs(c) + (c.prior_input ? 3 : 0), d));
   target_mlp = register_module("target_mlp", TokenMlp(EncoderInputs(c), d));
   if (c.identity_code) {
     identity_mlp = register_module(
@@ -211,9 +212,15 @@ torch::Tensor ShapeTransformerImpl::Decode(
     const torch::Tensor& template_features, const torch::Tensor& target_code,
     const torch::Tensor& prior) {
   const int64_t d = config.width, rank = config.identity_rank;
-  torch::Tensor x = template_mlp->forward(WithPositionBands(
-                        template_features, config.position_bands)) +
-                    target_code.narrow(2, 0, d);
+  torch::Tensor input =
+      WithPositionBands(template_features, config.position_bands);
+  if (config.prior_input) {
+    TORCH_CHECK(prior.defined() && prior.size(-1) == 3,
+                "prior_input needs the prior's displacement [B, N, 3]");
+    input =
+        torch::cat({input, prior.expand({input.size(0), input.size(1), 3})}, 2);
+  }
+  torch::Tensor x = template_mlp->forward(input) + target_code.narrow(2, 0, d);
   for (const auto& block : *blocks) x = block->as<Block>()->forward(x);
   torch::Tensor out = output_mlp->forward(out_norm(x));
   if (!config.delta_skip) return out;

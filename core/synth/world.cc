@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "Eigen/Geometry"
+#include "absl/strings/str_cat.h"
 #include "core/synth/random.h"
 
 namespace nfdt::synth {
@@ -78,6 +79,14 @@ absl::Status WorldOptions::Validate() const {
   return absl::OkStatus();
 }
 
+absl::StatusOr<uint64_t> TestWorldPeopleSeed(int k) {
+  if (k < 1 || k > 1000000) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--test-world: must be in [1, 1000000], got ", k));
+  }
+  return uint64_t{1000000} + static_cast<uint64_t>(k);
+}
+
 Activations RandomCombination(uint64_t seed) {
   Rng rng(seed);
   const int n = NumActionUnits();
@@ -147,6 +156,7 @@ World::World(const WorldOptions& options) : options_(options) {
   template_model_ =
       std::make_unique<FaceModel>(template_identity_, regular_.samples);
 
+  const uint64_t people = options.people_seed != 0 ? options.people_seed : seed;
   const int heldout =
       options.heldout < 0 ? options.subjects / 6 : options.heldout;
   // The database's prompt list (WorldOptions::shared_prompts), from a stream
@@ -164,8 +174,8 @@ World::World(const WorldOptions& options) : options_(options) {
   // Training and held-out subjects draw from separate streams, so a world
   // with more training subjects (the default model's recipe) has the same
   // held-out people as the default world: they are never trained on.
-  Rng train_rng = Rng::Stream(seed, 100);
-  Rng heldout_rng = Rng::Stream(seed, 101);
+  Rng train_rng = Rng::Stream(people, 100);
+  Rng heldout_rng = Rng::Stream(people, 101);
   for (int s = 0; s < options.subjects; ++s) {
     Subject subject;
     subject.name = Numbered("subject_", s, 3);
@@ -221,7 +231,7 @@ World::World(const WorldOptions& options) : options_(options) {
 
   // The evaluation performance: every unit alone at full activation, then
   // random combinations; two sequences; the same for every target.
-  Rng erng = Rng::Stream(seed, 200);
+  Rng erng = Rng::Stream(people, 200);
   std::vector<Activations> static_set;
   for (int k = 0; k < NumActionUnits(); ++k) {
     Activations a = Activations::Zero(NumActionUnits());

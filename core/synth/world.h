@@ -13,6 +13,7 @@
 
 #include "Eigen/Core"
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
 #include "core/synth/face_model.h"
 #include "core/synth/tessellation.h"
@@ -20,7 +21,14 @@
 namespace nfdt::synth {
 
 struct WorldOptions {
+  // The template, its tessellations, the creature and the capture session's
+  // prompt list.
   uint64_t seed = 1;
+  // The people (database and held-out subjects) and the evaluation
+  // performances; 0: `seed`. A test world is the training world's `seed`
+  // with a people seed of its own (TestWorldPeopleSeed): the same template,
+  // people nothing was trained or chosen on.
+  uint64_t people_seed = 0;
   int subjects = 120;  // database subjects (train + held out)
   int heldout = -1;    // held-out subjects; -1: subjects / 6
   Resolution resolution = Resolution::kLo;
@@ -145,6 +153,12 @@ class World {
   std::vector<Subject> subjects_;
   std::vector<EvalCaseSpec> eval_cases_;
 };
+
+// Test worlds 1, 2, 3, ...: their people seeds, 1,000,000 + k, apart from
+// every world seed `nfdt synth --seed` accepts (below 1,000,000), so no
+// training or validation world draws the same people. INVALID_ARGUMENT for
+// k outside [1, 1000000].
+absl::StatusOr<uint64_t> TestWorldPeopleSeed(int k);
 
 // A random sparse combination of 1-4 units (mirrored pairs often together).
 Activations RandomCombination(uint64_t seed);

@@ -1,5 +1,6 @@
 #include "training/evaluation/evaluation.h"
 
+#include <cmath>
 #include <filesystem>
 
 #include "core/base/files.h"
@@ -94,6 +95,56 @@ TEST(EvaluationTest, FailedMethodIsReportedNotFatal) {
   ASSERT_OK_AND_ASSIGN(EvalReport r,
                        EvaluateCases(w.tmpl, w.cases, {broken}, {}));
   EXPECT_THAT(r.cases[0].note, HasSubstr("failed: error metric"));
+}
+
+TEST(EvaluationTest, TemplateCheckFailsTheWholeEvaluationUpFront) {
+  const World w = MakeWorld(2);
+  Method strict = DeltaMethod();
+  strict.name = "model";
+  strict.check_template = [](const Mesh&, const std::string& source) {
+    return absl::FailedPreconditionError(source + ": not the model's");
+  };
+  EXPECT_THAT(
+      EvaluateCases(w.tmpl, w.cases, {DeltaMethod(), strict}, {}, "my_rig.glb"),
+      ::nfdt::testing::StatusIs(absl::StatusCode::kFailedPrecondition,
+                                HasSubstr("my_rig.glb: not the")));
+}
+
+TEST(EvaluationTest, WorldsSummaryIsTheMeanAndSpreadOverWorlds) {
+  auto report = [](double delta, double dt, double model) {
+    EvalReport r;
+    r.source = "w";
+    for (auto [name, value] : {std::pair<const char*, double>{"delta", delta},
+                               {"dt", dt},
+                               {"nfdt", model}}) {
+      TableRow row;
+      row.method = name;
+      row.kind = "static";
+      row.stats.mean_mm = value;
+      r.rows.push_back(row);
+    }
+    TableRow na;
+    na.method = "dt";
+    na.kind = "irregular";
+    na.note = "n/a: topology differs";
+    r.rows.push_back(na);
+    return r;
+  };
+  const WorldsSummary s =
+      SummarizeWorlds({report(1.0, 2.0, 0.5), report(2.0, 2.0, 0.7)});
+  ASSERT_EQ(s.rows.size(), 4u);
+  EXPECT_EQ(s.rows[2].method, "nfdt");
+  EXPECT_EQ(s.rows[2].worlds, 2);
+  EXPECT_NEAR(s.rows[2].mean_mm, 0.6, 1e-12);
+  EXPECT_NEAR(s.rows[2].std_mm, std::sqrt(0.02), 1e-12);
+  EXPECT_NEAR(s.rows[2].min_mm, 0.5, 1e-12);
+  EXPECT_NEAR(s.rows[2].to_delta, 0.6 / 1.5, 1e-12);
+  EXPECT_NEAR(s.rows[2].to_dt, 0.3, 1e-12);
+  EXPECT_EQ(s.rows[3].worlds, 0);
+  EXPECT_EQ(s.rows[3].note, "n/a: topology differs");
+  EXPECT_THAT(s.Markdown(),
+              HasSubstr("| nfdt | static | 2 | 0.600 | 0.141 | 0.500 | "
+                        "0.700 | 0.400 | 0.300 |"));
 }
 
 // Writes `w`'s template as a rig and `cases` as an eval set under `dir`.

@@ -1,5 +1,6 @@
 #include <cmath>
 
+#include "core/geometry/correspondence.h"
 #include "core/geometry/deformation_transfer.h"
 #include "core/geometry/delta_transfer.h"
 #include "core/geometry/metrics.h"
@@ -182,6 +183,109 @@ TEST_F(DeformationTransferTest, StaticRegionStaysPut) {
   }
   ASSERT_GT(n, 10);
   EXPECT_LT((sum / n).norm(), 1e-6);
+}
+
+// The same energy, solved independently: per coordinate, a dense least-
+// squares system over every free vertex and every triangle's fourth vertex
+// (no elimination, no factor), the unmoved vertices substituted at the
+// target's neutral, in the frame where the target is rigidly aligned to the
+// template.
+Positions DenseFixedVertexReference(const Mesh& tmpl, const Positions& target,
+                                    const Positions& frame, double threshold) {
+  auto edges = [](const Positions& p, int a, int b, int c) {
+    const Eigen::Vector3d e1 = (p.row(b) - p.row(a)).transpose();
+    const Eigen::Vector3d e2 = (p.row(c) - p.row(a)).transpose();
+    const Eigen::Vector3d n = e1.cross(e2);
+    Eigen::Matrix3d m;
+    m << e1, e2, n / std::sqrt(n.norm());
+    return m;
+  };
+  const Similarity fit =
+      FitSimilarity(target, tmpl.positions, {}, /*with_scale=*/false).value();
+  const Positions aligned = target * fit.rotation.transpose();
+  const Triangles tris = Triangulate(tmpl.faces);
+  const int nv = tmpl.num_vertices(), nt = static_cast<int>(tris.rows());
+  std::vector<int> column(nv, -1);
+  int free = 0;
+  for (int v = 0; v < nv; ++v) {
+    if ((frame.row(v) - tmpl.positions.row(v)).norm() > threshold)
+      column[v] = free++;
+  }
+  Positions out = aligned;
+  for (int i = 0; i < 3; ++i) {
+    Eigen::MatrixXd a = Eigen::MatrixXd::Zero(3 * nt, free + nt);
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(3 * nt);
+    for (int j = 0; j < nt; ++j) {
+      const int c[3] = {tris(j, 0), tris(j, 1), tris(j, 2)};
+      const Eigen::Matrix3d q =
+          edges(frame, c[0], c[1], c[2]) *
+          edges(tmpl.positions, c[0], c[1], c[2]).inverse();
+      const Eigen::Matrix3d w_inv = edges(aligned, c[0], c[1], c[2]).inverse();
+      for (int col = 0; col < 3; ++col) {
+        const int row = 3 * j + col;
+        b(row) = q(i, col);
+        // Row i of [x2 - x1, x3 - x1, x4 - x1] W^-1, column `col`.
+        const double coef[3] = {
+            -(w_inv(0, col) + w_inv(1, col) + w_inv(2, col)), w_inv(0, col),
+            w_inv(1, col)};
+        for (int k = 0; k < 3; ++k) {
+          if (column[c[k]] >= 0) {
+            a(row, column[c[k]]) += coef[k];
+          } else {
+            b(row) -= coef[k] * aligned(c[k], i);
+          }
+        }
+        a(row, free + j) += w_inv(2, col);  // the fourth vertex
+      }
+    }
+    const Eigen::VectorXd x = a.colPivHouseholderQr().solve(b);
+    for (int v = 0; v < nv; ++v) {
+      if (column[v] >= 0) out(v, i) = x(column[v]);
+    }
+  }
+  return out * fit.rotation;  // back to the target's frame
+}
+
+TEST_F(DeformationTransferTest, HeldVerticesMatchADenseLeastSquaresSolution) {
+  const Mesh small = testing::BumpyGrid(7);
+  const Positions frame = RaiseBump(small.positions, 40, 45, 35, 6);
+  Positions target =
+      OtherIdentity(small.positions) * RotationXYZ(0.2, -0.1, 0.15);
+  const double threshold = 1e-3;
+  ASSERT_OK_AND_ASSIGN(auto out, DeformationTransfer(small, {frame}, target));
+  const Positions want =
+      DenseFixedVertexReference(small, target, frame, threshold);
+  int held = 0;
+  for (int v = 0; v < small.num_vertices(); ++v) {
+    if ((frame.row(v) - small.positions.row(v)).norm() <= threshold) {
+      ++held;
+      EXPECT_EQ(out[0].row(v), target.row(v)) << "held vertex " << v;
+    }
+  }
+  ASSERT_GT(held, 5);
+  ASSERT_LT(held, small.num_vertices() - 5);
+  EXPECT_LT(MaxDiff(out[0], want), 1e-7);
+  EXPECT_GT(MaxDiff(out[0], target), 1.0);  // the bump moved it
+}
+
+TEST_F(DeformationTransferTest, AnchorMeanPlacementRemainsAnOption) {
+  // Sumner and Popovic's unconstrained solve places the part by the mean of
+  // its unmoved vertices: their mean stays, but not each of them.
+  const Positions target = OtherIdentity(tmpl_.positions);
+  DeformationTransferOptions anchor;
+  anchor.placement = DeformationTransferOptions::Placement::kAnchorMean;
+  ASSERT_OK_AND_ASSIGN(auto mean_placed,
+                       DeformationTransfer(tmpl_, {frame_}, target, anchor));
+  ASSERT_OK_AND_ASSIGN(auto held, DeformationTransfer(tmpl_, {frame_}, target));
+  double worst_anchor = 0, worst_held = 0;
+  for (int v = 0; v < target.rows(); ++v) {
+    if ((frame_.row(v) - tmpl_.positions.row(v)).norm() != 0) continue;
+    worst_anchor =
+        std::max(worst_anchor, (mean_placed[0].row(v) - target.row(v)).norm());
+    worst_held = std::max(worst_held, (held[0].row(v) - target.row(v)).norm());
+  }
+  EXPECT_GT(worst_anchor, 1e-3);
+  EXPECT_EQ(worst_held, 0);
 }
 
 TEST_F(DeformationTransferTest, SolveFramesMatchesSingleSolves) {

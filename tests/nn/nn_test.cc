@@ -593,6 +593,12 @@ TEST_F(EngineTest, InfoAndUntrainedDeltaSkipIsDeltaTransfer) {
         1e-3);
   }
   EXPECT_LT(out[2].cwiseAbs().maxCoeff(), 1e-4);  // neutral in, no motion out
+  EXPECT_EQ(info.identity_prior, 0);
+  EngineOptions prior_only;
+  prior_only.output = EngineOptions::Output::kIdentityPriorOnly;
+  EXPECT_THAT(Engine::Load(path_, prior_only),
+              StatusIs(absl::StatusCode::kFailedPrecondition,
+                       HasSubstr("has no identity prior")));
 }
 
 TEST_F(EngineTest, BatchingDoesNotChangeResults) {
@@ -832,9 +838,40 @@ TEST_F(EngineTest, IdentityPriorIsTheUntrainedPredictionOnAnyTopology) {
                 error, delta);
     EXPECT_LT(error, (n == 8 ? 0.01 : 0.3) * delta);
   }
+  // The prior-only output (evaluation rows, guards) is the prior: here,
+  // untrained, the same as the model's.
+  EngineOptions prior_only;
+  prior_only.output = EngineOptions::Output::kIdentityPriorOnly;
+  ASSERT_OK_AND_ASSIGN(auto prior_engine, Engine::Load(path, prior_only));
+  EXPECT_EQ(prior_engine->info().identity_prior, 1);
+  const Mesh target = GridPatch(13, bump);
+  ASSERT_OK_AND_ASSIGN(std::string id, engine->RegisterTarget(target));
+  ASSERT_OK_AND_ASSIGN(std::string id2, prior_engine->RegisterTarget(target));
+  ASSERT_OK_AND_ASSIGN(auto model_out, engine->Transfer(id, {frame}));
+  ASSERT_OK_AND_ASSIGN(auto prior_out, prior_engine->Transfer(id2, {frame}));
+  EXPECT_LT((model_out[0] - prior_out[0]).cwiseAbs().maxCoeff(), 1e-5);
+  // prior_input widens the template MLP by the prior's three channels.
+  c.prior_input = true;
+  ASSERT_OK_AND_ASSIGN(ModelFile with_input, UntrainedModel(c, rig_));
+  with_input.prior = prior;
+  const std::string input_path = TempPath("engine_prior_input.nfdt");
+  ASSERT_OK(WriteModelFile(input_path, with_input));
+  ASSERT_OK_AND_ASSIGN(ModelFile input_back, ReadModelFile(input_path));
+  EXPECT_TRUE(input_back.config.prior_input);
+  ASSERT_OK_AND_ASSIGN(auto input_engine, Engine::Load(input_path, {}));
+  ASSERT_OK_AND_ASSIGN(std::string id3, input_engine->RegisterTarget(target));
+  ASSERT_OK_AND_ASSIGN(auto input_out, input_engine->Transfer(id3, {frame}));
+  EXPECT_TRUE(input_out[0].allFinite());
+  c.prior_input = false;
+
   c.delta_skip = false;
   EXPECT_THAT(c.Validate(), StatusIs(absl::StatusCode::kInvalidArgument,
                                      HasSubstr("identity_prior needs")));
+  c.delta_skip = true;
+  c.identity_prior = 0;
+  c.prior_input = true;
+  EXPECT_THAT(c.Validate(), StatusIs(absl::StatusCode::kInvalidArgument,
+                                     HasSubstr("prior_input needs")));
 }
 
 TEST(LearnerTest, VertexCodesNeedEachTokensTemplateVertex) {

@@ -9,9 +9,13 @@
 #include "Eigen/Geometry"
 #include "core/synth/random.h"
 #include "gtest/gtest.h"
+#include "tests/testing/status_matchers.h"
 
 namespace nfdt::synth {
 namespace {
+
+using ::nfdt::testing::StatusIs;
+using ::testing::HasSubstr;
 
 WorldOptions SmallWorld() {
   WorldOptions o;
@@ -212,6 +216,38 @@ TEST(WorldTest, DeterministicForASeed) {
             PositionsHash(eb.ground_truth[2]));
   EXPECT_NE(PositionsHash(c.GenerateSubject(1).neutral.positions),
             PositionsHash(da.neutral.positions));
+}
+
+TEST(WorldTest, TestWorldKeepsTheTemplateAndDrawsNewPeople) {
+  const World train(SmallWorld());
+  WorldOptions o = SmallWorld();
+  ASSERT_OK_AND_ASSIGN(o.people_seed, TestWorldPeopleSeed(1));
+  const World test(o);
+  WorldOptions o2 = o;
+  ASSERT_OK_AND_ASSIGN(o2.people_seed, TestWorldPeopleSeed(2));
+  const World test2(o2);
+  // The same template (rig, tessellations) and prompt list...
+  const Rig a = train.TemplateRig(), b = test.TemplateRig();
+  ASSERT_EQ(a.num_shapes(), b.num_shapes());
+  EXPECT_TRUE(a.neutral == b.neutral);
+  for (int k = 0; k < a.num_shapes(); ++k)
+    EXPECT_EQ(PositionsHash(a.shapes[k].positions),
+              PositionsHash(b.shapes[k].positions));
+  EXPECT_EQ(train.irregular().faces, test.irregular().faces);
+  // ...and nobody the training world has, in either split.
+  for (const World* w : {&test, &test2}) {
+    for (int s = 0; s < static_cast<int>(w->subjects().size()); ++s) {
+      const uint64_t h = PositionsHash(w->GenerateSubject(s).neutral.positions);
+      for (int t = 0; t < static_cast<int>(train.subjects().size()); ++t)
+        EXPECT_NE(h, PositionsHash(train.GenerateSubject(t).neutral.positions))
+            << "test subject " << s << " is training subject " << t;
+    }
+  }
+  EXPECT_NE(PositionsHash(test.GenerateSubject(0).neutral.positions),
+            PositionsHash(test2.GenerateSubject(0).neutral.positions));
+  EXPECT_THAT(
+      TestWorldPeopleSeed(0),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("--test-world")));
 }
 
 TEST(WorldTest, DatabaseSubjectsPerformOnePromptListEachTheirOwnWay) {

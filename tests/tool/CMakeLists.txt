@@ -4,3 +4,9 @@ add_test(NAME tool_exit_codes
   COMMAND ${NFDT_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/exit_codes_test.sh
           $<TARGET_FILE:nfdt>)
 set_tests_properties(tool_exit_codes PROPERTIES LABELS tool)
+# A model never runs silently against another template (eval, render,
+# transfer, transfer-rig --rig), and test worlds keep the training template.
+add_test(NAME tool_template_check
+  COMMAND ${NFDT_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/template_check_test.sh
+          $<TARGET_FILE:nfdt> ${CMAKE_SOURCE_DIR}/models/default.nfdt)
+set_tests_properties(tool_template_check PROPERTIES LABELS tool)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <iterator>
 #include <map>
@@ -50,16 +51,20 @@ Method DeltaMethod() {
   return m;
 }
 
-Method DeformationTransferMethod() {
+Method DeformationTransferMethod(bool anchor_mean) {
   Method m;
-  m.name = "dt";
-  m.transfer = [](const Mesh& tmpl, const Mesh& target,
-                  const std::vector<Positions>& frames)
+  m.name = anchor_mean ? "dt-anchor" : "dt";
+  DeformationTransferOptions options;
+  options.placement =
+      anchor_mean ? DeformationTransferOptions::Placement::kAnchorMean
+                  : DeformationTransferOptions::Placement::kFixedVertices;
+  m.transfer = [options](const Mesh& tmpl, const Mesh& target,
+                         const std::vector<Positions>& frames)
       -> absl::StatusOr<std::vector<Positions>> {
     if (!SameTopology(tmpl, target)) {
       return absl::FailedPreconditionError("topology differs");
     }
-    return DeformationTransfer(tmpl, frames, target.positions);
+    return DeformationTransfer(tmpl, frames, target.positions, options);
   };
   return m;
 }
@@ -86,6 +91,18 @@ const char* const kKindOrder[] = {"static",
                                   "pairs-static-retopo",
                                   "pairs-sequence-retopo"};
 constexpr int kKinds = static_cast<int>(std::size(kKindOrder));
+
+// Every method that checks templates accepts this one (before any case runs).
+absl::Status CheckTemplates(const Mesh& template_neutral,
+                            const std::string& source,
+                            const std::vector<Method>& methods) {
+  for (const Method& m : methods) {
+    if (m.unavailable.empty() && m.check_template) {
+      NFDT_RETURN_IF_ERROR(m.check_template(template_neutral, source));
+    }
+  }
+  return absl::OkStatus();
+}
 
 int KindRank(const std::string& kind) {
   for (int i = 0; i < kKinds; ++i) {
@@ -261,9 +278,12 @@ class Evaluator {
 absl::StatusOr<EvalReport> EvaluateCases(const Mesh& template_neutral,
                                          const std::vector<NamedCase>& cases,
                                          const std::vector<Method>& methods,
-                                         const EvalOptions& options) {
+                                         const EvalOptions& options,
+                                         const std::string& template_source) {
   NFDT_RETURN_IF_ERROR(options.Validate());
   if (methods.empty()) return absl::InvalidArgumentError("eval: no method");
+  NFDT_RETURN_IF_ERROR(
+      CheckTemplates(template_neutral, template_source, methods));
   Evaluator evaluator(template_neutral, methods, options,
                       static_cast<int>(cases.size()));
   for (const NamedCase& c : cases) {
@@ -293,6 +313,8 @@ absl::StatusOr<EvalReport> EvaluateEvalSet(const std::string& eval_dir,
     set.cases = std::move(cases);
   }
   NFDT_ASSIGN_OR_RETURN(Rig rig, ReadRig(set.template_rig_path));
+  NFDT_RETURN_IF_ERROR(
+      CheckTemplates(rig.neutral, set.template_rig_path, methods));
   Evaluator evaluator(rig.neutral, methods, options,
                       static_cast<int>(set.cases.size()));
   for (const EvalCase& c : set.cases) {
@@ -407,6 +429,8 @@ absl::StatusOr<EvalReport> EvaluateDatasetPairs(
     return absl::FailedPreconditionError(
         absl::StrCat(dataset_dir, ": no held-out subject to evaluate"));
   const Mesh& tmpl = reader.template_neutral();
+  NFDT_RETURN_IF_ERROR(
+      CheckTemplates(tmpl, absl::StrCat(dataset_dir, "'s template"), methods));
   std::map<std::string, SubjectEntry> retopo;
   if (!options.target_database.empty()) {
     NFDT_ASSIGN_OR_RETURN(std::vector<SubjectEntry> entries,
@@ -576,6 +600,107 @@ absl::Status WriteReport(const EvalReport& report, const std::string& out_dir) {
   NFDT_RETURN_IF_ERROR(
       WriteFileAtomically(out_dir + "/eval.md", report.Markdown()));
   return WriteFileAtomically(out_dir + "/eval.json", report.Json());
+}
+
+WorldsSummary SummarizeWorlds(const std::vector<EvalReport>& reports) {
+  WorldsSummary summary;
+  std::vector<std::pair<std::string, std::string>> order;
+  std::map<std::pair<std::string, std::string>, std::vector<double>> means;
+  std::map<std::pair<std::string, std::string>, std::string> notes;
+  for (const EvalReport& r : reports) {
+    summary.sources.push_back(r.source);
+    for (const TableRow& row : r.rows) {
+      const auto key = std::make_pair(row.method, row.kind);
+      if (std::find(order.begin(), order.end(), key) == order.end())
+        order.push_back(key);
+      if (row.note.empty()) {
+        means[key].push_back(row.stats.mean_mm);
+      } else if (notes[key].empty()) {
+        notes[key] = row.note;
+      }
+    }
+  }
+  auto mean_of = [&](const std::string& method, const std::string& kind) {
+    auto it = means.find({method, kind});
+    if (it == means.end() || it->second.empty()) return 0.0;
+    double sum = 0;
+    for (double v : it->second) sum += v;
+    return sum / it->second.size();
+  };
+  for (const auto& key : order) {
+    WorldsRow row;
+    row.method = key.first;
+    row.kind = key.second;
+    const std::vector<double>& v = means[key];
+    row.worlds = static_cast<int>(v.size());
+    if (v.empty()) {
+      row.note = notes[key];
+      summary.rows.push_back(row);
+      continue;
+    }
+    row.mean_mm = mean_of(key.first, key.second);
+    row.min_mm = *std::min_element(v.begin(), v.end());
+    row.max_mm = *std::max_element(v.begin(), v.end());
+    double ss = 0;
+    for (double x : v) ss += (x - row.mean_mm) * (x - row.mean_mm);
+    row.std_mm = v.size() > 1 ? std::sqrt(ss / (v.size() - 1)) : 0;
+    const double delta = mean_of("delta", key.second);
+    const double dt = mean_of("dt", key.second);
+    row.to_delta = delta > 0 ? row.mean_mm / delta : 0;
+    row.to_dt = dt > 0 ? row.mean_mm / dt : 0;
+    summary.rows.push_back(row);
+  }
+  return summary;
+}
+
+std::string WorldsSummary::Markdown() const {
+  std::string md = absl::StrCat(
+      "# NFDT evaluation over ", sources.size(),
+      " worlds\n\nPer world: the pooled per-vertex error (mm) of each method "
+      "and kind; here their mean over the worlds, the standard deviation "
+      "over worlds, the range, and the ratio of the mean to delta's and "
+      "dt's.\n\n");
+  for (const std::string& s : sources) absl::StrAppend(&md, "- `", s, "`\n");
+  absl::StrAppend(&md,
+                  "\n| method | kind | worlds | mean | std | min | max | / "
+                  "delta | / dt |\n|---|---|---:|---:|---:|---:|---:|---:|---:|"
+                  "\n");
+  auto ratio = [](double r) { return r > 0 ? Fmt(r) : std::string("-"); };
+  for (const WorldsRow& r : rows) {
+    if (r.worlds == 0) {
+      absl::StrAppend(&md, "| ", r.method, " | ", r.kind, " | 0 | ", r.note,
+                      " | | | | | |\n");
+      continue;
+    }
+    absl::StrAppend(&md, "| ", r.method, " | ", r.kind, " | ", r.worlds, " | ",
+                    Fmt(r.mean_mm), " | ", Fmt(r.std_mm), " | ", Fmt(r.min_mm),
+                    " | ", Fmt(r.max_mm), " | ", ratio(r.to_delta), " | ",
+                    ratio(r.to_dt), " |\n");
+  }
+  return md;
+}
+
+std::string WorldsSummary::Json() const {
+  nlohmann::json j;
+  j["sources"] = sources;
+  j["units"] = "mm";
+  j["rows"] = nlohmann::json::array();
+  for (const WorldsRow& r : rows) {
+    nlohmann::json row = {
+        {"method", r.method}, {"kind", r.kind}, {"worlds", r.worlds}};
+    if (r.worlds == 0) {
+      row["note"] = r.note;
+    } else {
+      row.update({{"mean_mm", r.mean_mm},
+                  {"std_mm", r.std_mm},
+                  {"min_mm", r.min_mm},
+                  {"max_mm", r.max_mm},
+                  {"to_delta", r.to_delta},
+                  {"to_dt", r.to_dt}});
+    }
+    j["rows"].push_back(row);
+  }
+  return j.dump(2) + "\n";
 }
 
 }  // namespace nfdt

@@ -38,13 +38,23 @@ struct Method {
   // Non-empty: the method cannot run at all (e.g. "no model at
   // models/default.nfdt"); every row of it says so.
   std::string unavailable;
+  // Optional: whether the method may run against this template neutral
+  // (named `source` in messages: the rig's path); a model refuses a template
+  // other than the one it was trained for. An error here fails the whole
+  // evaluation before any case runs.
+  std::function<absl::Status(const Mesh& template_neutral,
+                             const std::string& source)>
+      check_template;
 };
 
 // Delta transfer: per vertex for a target of the template's topology,
 // through the surface correspondence (alignment + closest point) otherwise.
 Method DeltaMethod();
 // Deformation transfer (Sumner and Popovic 2004); n/a for another topology.
-Method DeformationTransferMethod();
+// "dt": the template's unmoved vertices hold the target's neutral, as
+// practice runs it on blendshapes (the baseline of the tables); "dt-anchor"
+// (anchor_mean): the unconstrained solve placed by those vertices' mean.
+Method DeformationTransferMethod(bool anchor_mean = false);
 
 struct EvalOptions {
   double max_error_mm = 10.0;  // heat-map scale
@@ -96,12 +106,12 @@ struct NamedCase {
 };
 
 // Runs every method on every case. The template neutral is the template
-// rig's neutral. Per-vertex error vectors stay in memory per kind, so very
-// large sets should be split.
-absl::StatusOr<EvalReport> EvaluateCases(const Mesh& template_neutral,
-                                         const std::vector<NamedCase>& cases,
-                                         const std::vector<Method>& methods,
-                                         const EvalOptions& options);
+// rig's neutral (named `template_source` in messages). Per-vertex error vectors
+// stay in memory per kind, so very large sets should be split.
+absl::StatusOr<EvalReport> EvaluateCases(
+    const Mesh& template_neutral, const std::vector<NamedCase>& cases,
+    const std::vector<Method>& methods, const EvalOptions& options,
+    const std::string& template_source = "the evaluation template");
 
 // Reads an evaluation set (core/io/eval_set.h layout) and its template rig,
 // then evaluates case by case (one case's frames in memory at a time).
@@ -125,6 +135,25 @@ absl::StatusOr<EvalReport> EvaluateDatasetPairs(
 
 // Writes eval.md and eval.json into out_dir (created), atomically.
 absl::Status WriteReport(const EvalReport& report, const std::string& out_dir);
+
+// Several test worlds' reports (the same methods) as one table: per method
+// and kind the mean over worlds of each world's pooled mean error, its
+// spread (sample standard deviation over worlds, min, max) and the ratio of
+// that mean to delta's and dt's. A row a world could not run (n/a) is left
+// out of that world's figures; `worlds` counts the worlds in it.
+struct WorldsRow {
+  std::string method, kind, note;  // note: every world n/a (the first note)
+  int worlds = 0;
+  double mean_mm = 0, std_mm = 0, min_mm = 0, max_mm = 0;
+  double to_delta = 0, to_dt = 0;  // 0: no such baseline row
+};
+struct WorldsSummary {
+  std::vector<std::string> sources;  // one per world
+  std::vector<WorldsRow> rows;       // method then kind, in report order
+  std::string Markdown() const;
+  std::string Json() const;
+};
+WorldsSummary SummarizeWorlds(const std::vector<EvalReport>& reports);
 
 }  // namespace nfdt
 

@@ -2,89 +2,33 @@
 // against ground truth, as the paper's Table 1, on an evaluation set (the
 // synthetic world's eval/ by default) or on one case given by files.
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "core/base/files.h"
 #include "core/io/mesh_io.h"
 #include "core/nn/engine.h"
 #include "training/evaluation/evaluation.h"
 #include "training/tool/cli.h"
+#include "training/tool/methods.h"
 
 namespace nfdt::tool {
-
-// The nfdt method through the inference engine; unavailable (with the
-// reason) when the model is missing or does not load.
-// Shared with `nfdt render`.
-Method MakeNfdtMethod(const std::string& model_path,
-                      const std::string& device) {
-  Method m;
-  m.name = "nfdt";
-  if (!FileExists(model_path)) {
-    m.unavailable = "no model at " + model_path;
-    return m;
-  }
-  EngineOptions options;
-  options.device = device;
-  absl::StatusOr<std::unique_ptr<Engine>> engine =
-      Engine::Load(model_path, options);
-  if (!engine.ok()) {
-    m.unavailable =
-        absl::StrCat("model not loaded: ", engine.status().message());
-    return m;
-  }
-  std::shared_ptr<Engine> shared(std::move(*engine));
-  m.transfer = [shared](const Mesh& tmpl, const Mesh& target,
-                        const std::vector<Positions>& frames)
-      -> absl::StatusOr<std::vector<Positions>> {
-    if (shared->info().template_vertices != tmpl.num_vertices()) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "model template has ", shared->info().template_vertices,
-          " vertices, the evaluation template ", tmpl.num_vertices()));
-    }
-    TargetOptions registered;  // database subjects: the template's frame
-    registered.keep_pose = true;
-    absl::StatusOr<std::string> id = shared->RegisterTarget(target, registered);
-    if (!id.ok()) return id.status();
-    absl::StatusOr<std::vector<Positions>> d = shared->Transfer(*id, frames);
-    if (!d.ok()) return d.status();
-    for (Positions& p : *d) p += target.positions;
-    return d;
-  };
-  return m;
-}
-
-absl::StatusOr<std::vector<Method>> SelectMethods(const std::string& which,
-                                                  const std::string& model,
-                                                  const std::string& device) {
-  std::vector<Method> methods;
-  if (which == "delta" || which == "all") methods.push_back(DeltaMethod());
-  if (which == "dt" || which == "all") {
-    methods.push_back(DeformationTransferMethod());
-  }
-  if (which == "nfdt" || which == "all") {
-    methods.push_back(MakeNfdtMethod(model, device));
-  }
-  if (methods.empty()) {
-    return absl::InvalidArgumentError(
-        "--method must be delta, dt, nfdt or all, got '" + which + "'");
-  }
-  return methods;
-}
 
 namespace {
 
 void PrintTable(const EvalReport& r) {
-  std::printf("%-7s %-21s %6s %7s %9s %9s %9s\n", "method", "kind", "cases",
+  std::printf("%-9s %-21s %6s %7s %9s %9s %9s\n", "method", "kind", "cases",
               "frames", "mean mm", "median", "std");
   for (const TableRow& row : r.rows) {
     if (!row.note.empty()) {
-      std::printf("%-7s %-21s %s\n", row.method.c_str(), row.kind.c_str(),
+      std::printf("%-9s %-21s %s\n", row.method.c_str(), row.kind.c_str(),
                   row.note.c_str());
     } else {
-      std::printf("%-7s %-21s %6d %7d %9.3f %9.3f %9.3f\n", row.method.c_str(),
+      std::printf("%-9s %-21s %6d %7d %9.3f %9.3f %9.3f\n", row.method.c_str(),
                   row.kind.c_str(), row.cases, row.stats.frames,
                   row.stats.mean_mm, row.stats.median_mm, row.stats.std_mm);
     }
@@ -97,18 +41,68 @@ void PrintTable(const EvalReport& r) {
   }
 }
 
+void PrintWorldsTable(const WorldsSummary& w) {
+  std::printf("over %zu worlds:\n%-9s %-21s %6s %9s %8s %8s %8s %8s %8s\n",
+              w.sources.size(), "method", "kind", "worlds", "mean mm", "std",
+              "min", "max", "/delta", "/dt");
+  for (const WorldsRow& r : w.rows) {
+    if (r.worlds == 0) {
+      std::printf("%-9s %-21s %s\n", r.method.c_str(), r.kind.c_str(),
+                  r.note.c_str());
+      continue;
+    }
+    std::printf("%-9s %-21s %6d %9.3f %8.3f %8.3f %8.3f %8.3f %8.3f\n",
+                r.method.c_str(), r.kind.c_str(), r.worlds, r.mean_mm, r.std_mm,
+                r.min_mm, r.max_mm, r.to_delta, r.to_dt);
+  }
+}
+
+// --worlds: each world's eval set into OUT/<world folder name>/, then the
+// summary over worlds into OUT/summary.{md,json}.
+int RunWorlds(const std::string& worlds, const std::vector<Method>& methods,
+              const EvalOptions& options, const std::string& out) {
+  std::vector<EvalReport> reports;
+  for (absl::string_view part : absl::StrSplit(worlds, ',')) {
+    const std::string world(part);
+    absl::StatusOr<EvalReport> r =
+        EvaluateEvalSet(world + "/eval", methods, options);
+    if (!r.ok()) return Fail(r.status());
+    std::string name = std::filesystem::path(world).filename().string();
+    if (name.empty())
+      name = std::filesystem::path(world).parent_path().filename().string();
+    if (absl::Status s = WriteReport(*r, out + "/" + name); !s.ok())
+      return Fail(s);
+    std::printf("%s:\n", world.c_str());
+    PrintTable(*r);
+    reports.push_back(*std::move(r));
+  }
+  const WorldsSummary summary = SummarizeWorlds(reports);
+  PrintWorldsTable(summary);
+  absl::Status s = WriteFileAtomically(out + "/summary.md", summary.Markdown());
+  if (s.ok()) s = WriteFileAtomically(out + "/summary.json", summary.Json());
+  if (!s.ok()) return Fail(s);
+  std::printf("wrote %s/summary.md, %s/summary.json and one folder per world\n",
+              out.c_str(), out.c_str());
+  return kExitOk;
+}
+
 int RunEval(const std::vector<std::string>& args) {
   FlagSet flags("nfdt eval",
                 "Per-vertex errors (mm) of delta transfer, deformation "
                 "transfer and nfdt against ground truth, per case kind.");
-  std::string world = "world", eval_dir, method = "all", out = "eval-results",
-              render_dir, model = "models/default.nfdt", device = "cpu";
+  std::string world = "world", eval_dir, out = "eval-results", render_dir;
+  MethodFlags method_flags;
   std::string template_path, template_frames, target_neutral, ground_truth,
       kind = "static";
   double max_error_mm = 10;
   int subjects = -1, threads = 0;
   flags.String("world", &world, "synthetic world folder (its eval/ is used)");
   flags.String("eval", &eval_dir, "evaluation set folder (overrides --world)");
+  std::string worlds;
+  flags.String("worlds", &worlds,
+               "comma-separated worlds (e.g. the test worlds of nfdt synth "
+               "--test-world 1..3): each world's tables, then their mean "
+               "and spread over the worlds (OUT/summary.md)");
   std::string dataset;
   flags.String("dataset", &dataset,
                "instead: the held-out subjects' pairs of a datagen dataset "
@@ -118,12 +112,10 @@ int RunEval(const std::vector<std::string>& args) {
                "with --dataset: the held-out subjects' captures on another "
                "topology (a database folder, e.g. WORLD/eval/"
                "irregular_captures); adds the pairs-*-retopo rows");
-  flags.String("method", &method, "delta | dt | nfdt | all");
   flags.String("out", &out, "folder for eval.md and eval.json");
   flags.String("render", &render_dir,
                "folder for heat maps of the worst and median frames");
-  flags.String("model", &model, "nfdt model file");
-  flags.String("device", &device, "nfdt device (cpu, cuda)");
+  method_flags.Add(flags);
   flags.String("template", &template_path,
                "template rig or neutral for a single case (default: the "
                "world's template/rig.glb)");
@@ -146,8 +138,7 @@ int RunEval(const std::vector<std::string>& args) {
         "dataset's held-out pairs)"));
   }
 
-  absl::StatusOr<std::vector<Method>> methods =
-      SelectMethods(method, model, device);
+  absl::StatusOr<std::vector<Method>> methods = SelectMethods(method_flags);
   if (!methods.ok()) return Fail(methods.status());
   EvalOptions options;
   options.render_dir = render_dir;
@@ -156,6 +147,13 @@ int RunEval(const std::vector<std::string>& args) {
   options.target_database = target_database;
   options.progress = TerminalProgress();
 
+  if (!worlds.empty()) {
+    if (!dataset.empty() || !eval_dir.empty()) {
+      return Fail(
+          absl::InvalidArgumentError("--worlds: not with --dataset or --eval"));
+    }
+    return RunWorlds(worlds, *methods, options, out);
+  }
   absl::StatusOr<EvalReport> report;
   const bool single = !template_frames.empty() || !target_neutral.empty() ||
                       !ground_truth.empty();
@@ -190,7 +188,7 @@ int RunEval(const std::vector<std::string>& args) {
         ReadFrames(ground_truth, c.data.target_neutral.num_vertices());
     if (!truth.ok()) return Fail(truth.status());
     c.data.ground_truth = *std::move(truth);
-    report = EvaluateCases(tmpl, {c}, *methods, options);
+    report = EvaluateCases(tmpl, {c}, *methods, options, template_path);
   } else if (!dataset.empty()) {
     report = EvaluateDatasetPairs(dataset, *methods, options);
   } else {

@@ -18,14 +18,9 @@
 #include "core/render/render.h"
 #include "training/evaluation/evaluation.h"
 #include "training/tool/cli.h"
+#include "training/tool/methods.h"
 
 namespace nfdt::tool {
-
-// Defined in cmd_eval.cc (the nfdt method through the engine).
-Method MakeNfdtMethod(const std::string& model_path, const std::string& device);
-absl::StatusOr<std::vector<Method>> SelectMethods(const std::string& which,
-                                                  const std::string& model,
-                                                  const std::string& device);
 
 namespace {
 
@@ -61,10 +56,11 @@ int RunRender(const std::vector<std::string>& args) {
   FlagSet flags("nfdt render",
                 "Headless PNG renders: a shaded mesh, or template / ground "
                 "truth / methods side by side with error heat maps.");
-  std::string mesh_path,
-      world = "world", case_name, template_path, template_frames,
-      target_neutral, ground_truth, frames_text, method = "all", out,
-      model = "models/default.nfdt", device = "cpu", shading = "gouraud";
+  std::string mesh_path, world = "world", case_name, template_path,
+                         template_frames, target_neutral, ground_truth,
+                         frames_text, out, shading = "gouraud";
+  MethodFlags method_flags;
+  method_flags.methods = "delta,dt,nfdt";
   int width = 400, height = 480, threads = 0;
   double max_error_mm = 10;
   flags.String("mesh", &mesh_path,
@@ -78,10 +74,8 @@ int RunRender(const std::vector<std::string>& args) {
   flags.String("ground-truth", &ground_truth, "target frames (optional)");
   flags.String("frames", &frames_text,
                "comma-separated frame indices (default: first, middle, last)");
-  flags.String("method", &method, "delta | dt | nfdt | all");
   flags.String("out", &out, "output folder (or .png with --mesh)", true);
-  flags.String("model", &model, "nfdt model file");
-  flags.String("device", &device, "nfdt device");
+  method_flags.Add(flags);
   flags.String("shading", &shading, "gouraud | flat");
   flags.Int("width", &width, "panel width in pixels");
   flags.Int("height", &height, "panel height in pixels");
@@ -114,6 +108,7 @@ int RunRender(const std::vector<std::string>& args) {
   }
 
   Mesh tmpl;
+  std::string template_source;
   EvalCaseData data;
   std::string label = "frame";
   if (!case_name.empty()) {
@@ -127,7 +122,8 @@ int RunRender(const std::vector<std::string>& args) {
       return Fail(absl::NotFoundError("no case '" + case_name + "' in " +
                                       world + "/eval"));
     }
-    absl::StatusOr<Mesh> t = ReadTemplateNeutral(set->template_rig_path);
+    template_source = set->template_rig_path;
+    absl::StatusOr<Mesh> t = ReadTemplateNeutral(template_source);
     if (!t.ok()) return Fail(t.status());
     tmpl = *std::move(t);
     absl::StatusOr<EvalCaseData> d = ReadEvalCase(*found);
@@ -141,6 +137,7 @@ int RunRender(const std::vector<std::string>& args) {
           "needed"));
     }
     if (template_path.empty()) template_path = world + "/template/rig.glb";
+    template_source = template_path;
     absl::StatusOr<Mesh> t = ReadTemplateNeutral(template_path);
     if (!t.ok()) return Fail(t.status());
     tmpl = *std::move(t);
@@ -161,9 +158,13 @@ int RunRender(const std::vector<std::string>& args) {
   absl::StatusOr<std::vector<int>> frames =
       ParseFrames(frames_text, static_cast<int>(data.template_frames.size()));
   if (!frames.ok()) return Fail(frames.status());
-  absl::StatusOr<std::vector<Method>> methods =
-      SelectMethods(method, model, device);
+  absl::StatusOr<std::vector<Method>> methods = SelectMethods(method_flags);
   if (!methods.ok()) return Fail(methods.status());
+  for (const Method& m : *methods) {
+    if (!m.unavailable.empty() || !m.check_template) continue;
+    if (absl::Status s = m.check_template(tmpl, template_source); !s.ok())
+      return Fail(s);
+  }
   const bool has_truth = !data.ground_truth.empty();
   if (has_truth && data.ground_truth.size() != data.template_frames.size()) {
     return Fail(absl::InvalidArgumentError(

@@ -126,11 +126,14 @@ std::vector<int> IrregularlyCapturedSubjects(const World& world) {
   return out;
 }
 
-absl::Status WriteManifest(const World& world, const std::string& out) {
+absl::Status WriteManifest(const World& world, int test_world,
+                           const std::string& out) {
   const auto& o = world.options();
   json m;
   m["units"] = "mm";
   m["seed"] = o.seed;
+  m["people_seed"] = o.people_seed != 0 ? o.people_seed : o.seed;
+  if (test_world > 0) m["test_world"] = test_world;
   m["resolution"] = synth::ResolutionName(o.resolution);
   m["action_units"] = synth::ActionUnitNames();
   auto topo = [](const synth::Tessellation& t) {
@@ -206,10 +209,15 @@ int RunSynth(const std::vector<std::string>& args) {
                 "database, true template expressions, evaluation set.");
   std::string out, res = "lo";
   int seed = 1, subjects = 120, heldout = -1, expressions = 40, sequences = 2,
-      frames = 60, eval_subjects = -1, threads = 0;
+      frames = 60, eval_subjects = -1, threads = 0, test_world = 0;
   bool head_motion = true, shared_prompts = true, unit_prompts = false;
   flags.String("out", &out, "output folder (the world)", /*required=*/true);
-  flags.Int("seed", &seed, "random seed (same seed, same world)");
+  flags.Int("seed", &seed,
+            "random seed (same seed, same world), in [0, 999999]");
+  flags.Int("test-world", &test_world,
+            "K >= 1: test world K of the --seed world: its template, "
+            "new people (people seed 1000000+K) who are all held out; "
+            "report on these, choose nothing on them");
   flags.Int("subjects", &subjects, "database subjects (train + held out)");
   flags.Int("heldout", &heldout, "held-out subjects (-1: subjects / 6)");
   flags.String("res", &res, "template resolution: lo (1k), mid (5k), hi (20k)");
@@ -231,10 +239,23 @@ int RunSynth(const std::vector<std::string>& args) {
             "worker threads (0: three per core, writing waits on the disk)");
   if (int rc = ParseOrExit(flags, args); rc >= 0) return rc;
 
+  if (seed < 0 || seed > 999999) {
+    return Fail(absl::InvalidArgumentError(
+        absl::StrCat("--seed: must be in [0, 999999], got ", seed,
+                     " (test worlds: --test-world)")));
+  }
   synth::WorldOptions options;
   options.seed = static_cast<uint64_t>(seed);
   options.subjects = subjects;
   options.heldout = heldout;
+  if (test_world != 0) {
+    absl::StatusOr<uint64_t> people = synth::TestWorldPeopleSeed(test_world);
+    if (!people.ok()) return Fail(people.status());
+    // Everyone in a test world is held out: a training run on its
+    // database finds no training subject.
+    options.people_seed = *people;
+    options.heldout = subjects;
+  }
   absl::StatusOr<synth::Resolution> r = synth::ParseResolution(res);
   if (!r.ok()) return Fail(r.status());
   options.resolution = *r;
@@ -308,7 +329,7 @@ int RunSynth(const std::vector<std::string>& args) {
     set.cases.push_back({c.name, c.kind, c.subject, eval_dir + "/" + c.name});
   }
   status = WriteEvalSetManifest(set);
-  if (status.ok()) status = WriteManifest(world, out);
+  if (status.ok()) status = WriteManifest(world, test_world, out);
   if (!status.ok()) return Fail(status);
 
   const double seconds =

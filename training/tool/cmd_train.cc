@@ -95,6 +95,9 @@ int RunTrain(const std::vector<std::string>& args) {
             "(principal components of the training neutrals; a per-vertex "
             "map linear in them) before training; the network corrects it "
             "(0: off)");
+  flags.Bool("prior-input", &o.model.prior_input,
+             "with --identity-prior: the template MLP also reads the prior's "
+             "displacement (the network sees what it corrects)");
   flags.Double("identity-prior-ridge", &o.identity_prior_ridge_mm2,
                "ridge penalty of the identity prior's fit, mm^2 per sample");
   flags.Double("displacement-scale", &o.model.displacement_scale_mm,

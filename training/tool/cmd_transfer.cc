@@ -8,6 +8,7 @@
 #include "absl/strings/str_format.h"
 #include "core/base/files.h"
 #include "core/geometry/correspondence.h"
+#include "core/geometry/template_match.h"
 #include "core/io/mesh_io.h"
 #include "core/nn/engine.h"
 #include "training/tool/cli.h"
@@ -18,7 +19,7 @@ namespace {
 struct EngineFlags {
   std::string model, target, device = "cpu", units = "auto";
   int threads = 0, batch = 8;
-  bool keep_pose = false;
+  bool keep_pose = false, map_template = false;
   void Add(FlagSet& flags) {
     flags.String("model", &model, "model file (nfdt train)", true);
     flags.String("target", &target, "target neutral mesh (any topology)", true);
@@ -31,8 +32,37 @@ struct EngineFlags {
     flags.String("device", &device, "cpu, cuda or cuda:N");
     flags.Int("threads", &threads, "CPU threads (0: all)");
     flags.Int("batch", &batch, "frames per network batch");
+    flags.Bool("map-template", &map_template,
+               "frames authored against another neutral of the model's "
+               "topology: move them onto the model's template (frame - given "
+               "neutral + model neutral) instead of refusing");
   }
 };
+
+// The template neutral the frames were authored against (a rig or a mesh).
+absl::StatusOr<Mesh> ReadTemplateNeutral(const std::string& path) {
+  absl::StatusOr<Rig> rig = ReadRig(path);
+  if (rig.ok()) return rig->neutral;
+  absl::StatusOr<Mesh> mesh = ReadMesh(path);
+  if (mesh.ok()) return mesh;
+  return rig.status();
+}
+
+// Frames authored against `given` (named `source`), ready for the engine:
+// refused when `given` is not the model's template, unless --map-template
+// moves them onto it (core/geometry/template_match.h).
+absl::StatusOr<std::vector<Positions>> ForModel(const Engine& engine,
+                                                const EngineFlags& f,
+                                                const Mesh& given,
+                                                const std::string& source,
+                                                std::vector<Positions> frames) {
+  const Mesh& own = engine.template_rig().neutral;
+  absl::Status match = CheckTemplateMatches(own, f.model, given, source);
+  if (match.ok()) return frames;
+  if (!f.map_template || own.num_vertices() != given.num_vertices())
+    return match;
+  return MapFramesToTemplate(frames, given.positions, own.positions);
+}
 
 // Loads the engine and registers the target; prints what it does.
 absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
@@ -67,7 +97,7 @@ absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
 
 int RunTransfer(const std::vector<std::string>& args) {
   EngineFlags ef;
-  std::string frames_path, out, format = "obj";
+  std::string frames_path, out, format = "obj", template_path;
   FlagSet flags(
       "nfdt transfer",
       "Transfers template frames onto a target neutral; writes one "
@@ -78,6 +108,10 @@ int RunTransfer(const std::vector<std::string>& args) {
       "template frames: .pc2, folder of meshes, printf pattern or .glb", true);
   flags.String("out", &out, "output folder (or .pc2 file)", true);
   flags.String("format", &format, "per-frame mesh format: obj, ply, ...");
+  flags.String("template", &template_path,
+               "the template neutral (rig or mesh) the frames were authored "
+               "against, checked against the model's (default: a .glb "
+               "frames file's own neutral; else the model's template)");
   if (int rc = ParseOrExit(flags, args); rc >= 0) return rc;
   Mesh neutral;
   std::string id;
@@ -85,6 +119,14 @@ int RunTransfer(const std::vector<std::string>& args) {
   if (!engine.ok()) return Fail(engine.status());
   auto frames = ReadFrames(frames_path, (*engine)->info().template_vertices);
   if (!frames.ok()) return Fail(frames.status());
+  if (template_path.empty() && FileExtension(frames_path) == "glb")
+    template_path = frames_path;
+  if (!template_path.empty()) {
+    absl::StatusOr<Mesh> given = ReadTemplateNeutral(template_path);
+    if (!given.ok()) return Fail(given.status());
+    frames = ForModel(**engine, ef, *given, template_path, *std::move(frames));
+    if (!frames.ok()) return Fail(frames.status());
+  }
   auto displacements = (*engine)->Transfer(id, *frames);
   if (!displacements.ok()) return Fail(displacements.status());
   std::vector<Positions> result;
@@ -132,6 +174,12 @@ int RunTransferRig(const std::vector<std::string>& args) {
   }
   std::vector<Positions> frames;
   for (const Blendshape& s : source.shapes) frames.push_back(s.positions);
+  if (!rig_path.empty()) {
+    auto checked =
+        ForModel(**engine, ef, source.neutral, rig_path, std::move(frames));
+    if (!checked.ok()) return Fail(checked.status());
+    frames = *std::move(checked);
+  }
   if (frames.empty())
     return Fail(
         absl::FailedPreconditionError("the template rig has no shapes"));
