@@ -2,11 +2,14 @@
 // client/README.md for the exit codes farm managers retry on).
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "absl/strings/numbers.h"
@@ -158,17 +161,30 @@ int HealthCmd(const std::vector<std::string>& args) {
   Common common;
   common.timeout = 5;
   common.Declare(flags);
+  double wait = 0;
+  flags.Double("wait", &wait,
+               "ask again until every server is SERVING, for up to this many "
+               "seconds (0: ask once); the exit code is the last answer's");
   if (int rc = ParseFlags(flags, args); rc >= 0) return rc;
   auto client = common.Connect();
   if (!client.ok()) return Fail(client.status());
-  auto health = (*client)->CheckHealth();
-  if (!health.ok()) return Fail(health.status());
-  if (*health == nfdt::client::Health::kServing) {
-    std::cout << "SERVING\n";
-    return kExitOk;
+  const auto deadline =
+      std::chrono::steady_clock::now() +
+      std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+          std::chrono::duration<double>(std::max(0.0, wait)));
+  while (true) {
+    auto health = (*client)->CheckHealth();
+    if (health.ok() && *health == nfdt::client::Health::kServing) {
+      std::cout << "SERVING\n";
+      return kExitOk;
+    }
+    if (std::chrono::steady_clock::now() >= deadline) {
+      if (!health.ok()) return Fail(health.status());
+      std::cout << "NOT_SERVING\n";
+      return kExitNotServing;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
   }
-  std::cout << "NOT_SERVING\n";
-  return kExitNotServing;
 }
 
 // --target-units: how the target mesh's coordinates are read.

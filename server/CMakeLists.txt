@@ -4,9 +4,15 @@ find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 
 add_library(nfdt_service
+  auth.cc
+  executor.cc
   grpc_status.cc
   inference_worker.cc
+  lifecycle.cc
   service.cc
+  stream_reactor.cc
+  targets.cc
+  unary_handlers.cc
   wire.cc
 )
 target_link_libraries(nfdt_service

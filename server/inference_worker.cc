@@ -1,5 +1,7 @@
 #include "server/inference_worker.h"
 
+#include <exception>
+#include <new>
 #include <utility>
 #include <vector>
 
@@ -112,7 +114,15 @@ void InferenceWorker::Loop() {
         }
       }
       absl::StatusOr<std::vector<Positions>> result =
-          engine_->Transfer(batch[i].target_id, frames);
+          absl::InternalError("engine call did not run");
+      try {
+        result = engine_->Transfer(batch[i].target_id, frames);
+      } catch (const std::bad_alloc&) {
+        result = absl::ResourceExhaustedError("engine: out of memory");
+      } catch (const std::exception& e) {
+        result = absl::InternalError(
+            absl::StrCat("engine: unexpected exception: ", e.what()));
+      }
       if (result.ok() && result->size() != frames.size()) {
         result = absl::InternalError(absl::StrCat(
             "engine returned ", result->size(), " frames for ", frames.size()));

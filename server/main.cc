@@ -1,10 +1,14 @@
 // nfdt-server: loads a model once and serves nfdt.v1 over gRPC. Prints
 // "listening on HOST:PORT" on stdout once bound (so --listen 127.0.0.1:0
-// works for tests); logs go to stderr. SIGTERM/SIGINT drain gracefully.
+// works for tests); logs go to stderr. SIGTERM/SIGINT drain gracefully; the
+// process exits at most kExitGraceSeconds after --drain-seconds whatever its
+// calls are doing (exit 1 and a log line when it had to cut them short).
+#include <chrono>
 #include <csignal>
 #include <cstdlib>
 #include <iostream>
 #include <string>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "core/base/credentials.h"
@@ -13,6 +17,10 @@
 #include "server/service.h"
 
 namespace {
+
+// What a stop may take beyond --drain-seconds: the server's 1 s cancel grace,
+// joins and logs.
+constexpr double kExitGraceSeconds = 5;
 
 int Run(int argc, char** argv) {
   nfdt::FlagSet flags(
@@ -48,14 +56,26 @@ int Run(int argc, char** argv) {
   flags.Double("target-cache-mb", &cache_mb,
                "LRU budget for registered targets (MiB)");
   flags.Double("drain-seconds", &drain_seconds,
-               "on SIGTERM, how long in-flight streams may finish");
+               "on SIGTERM, how long open streams may go on; the process "
+               "exits at most 5 s later whatever its calls are doing");
+  flags.Int("registration-threads", &o.registration_threads,
+            "threads for registrations and rig transfers");
+  flags.Int("registration-queue", &o.registration_queue,
+            "registrations and rig transfers that may wait for a thread "
+            "(beyond: UNAVAILABLE at once)");
+  flags.Int("decode-threads", &o.decode_threads,
+            "threads decoding frames and starting streams");
+  flags.Int("decode-queue", &o.decode_queue,
+            "frame decodes that may wait for a thread (one per stream at "
+            "most; beyond: UNAVAILABLE)");
   flags.String("tls-cert", &tls_cert, "PEM server certificate (enables TLS)");
   flags.String("tls-key", &tls_key, "PEM private key of --tls-cert");
   flags.String("tls-client-ca", &tls_client_ca,
                "PEM CA; clients must present a certificate it signed (mTLS)");
   flags.String("token-file", &token_file,
                "file holding the bearer token every call must carry "
-               "(default: env NFDT_TOKEN; none: no token check)");
+               "(default: env NFDT_TOKEN; none: no token check; an empty or "
+               "blank file or variable refuses to start)");
   flags.Bool("allow-insecure-remote", &allow_insecure_remote,
              "allow a non-loopback --listen without TLS and a token");
   absl::Status parsed = flags.Parse(argc, argv);
@@ -82,7 +102,8 @@ int Run(int argc, char** argv) {
     }
     *out = *std::move(text);
   }
-  absl::StatusOr<std::string> token = nfdt::ReadBearerToken(token_file);
+  absl::StatusOr<std::string> token =
+      nfdt::service::LoadServerToken(token_file);
   if (!token.ok()) {
     std::cerr << "nfdt-server: " << token.status().message() << "\n";
     return 1;
@@ -126,6 +147,13 @@ int Run(int argc, char** argv) {
   sigwait(&signals, &signal_number);
   std::cerr << "nfdt-server: signal " << signal_number
             << ", draining for up to " << drain_seconds << "s" << std::endl;
+  std::thread([limit = drain_seconds + kExitGraceSeconds] {
+    std::this_thread::sleep_for(std::chrono::duration<double>(limit));
+    std::cerr << "nfdt-server: still stopping " << limit
+              << "s after the signal (work inside the engine); exiting"
+              << std::endl;
+    std::_Exit(1);
+  }).detach();
   (*server)->Shutdown(drain_seconds);
   return 0;
 }

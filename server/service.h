@@ -34,22 +34,37 @@ struct ServerOptions {
   // Without TLS and a token the server binds loopback addresses only.
   bool allow_insecure_remote = false;
 
-  // Frames per engine call; 0: 1 on a CPU engine, 8 on CUDA. Measured on
-  // 2 CPU cores (nfdt_bench_service, width 64, induced): at 1k vertices
-  // batches of 1 and 8 serve the same 64-78 fps; at 5k vertices with 8
-  // streams batches of 1 serve 12.7-13.3 fps against 8.4-9.1 with 8, and
-  // a lone stream waits for no batch to fill.
+  // Frames per engine call; 0: 1 on a CPU engine, 8 on CUDA (figures in
+  // server/README.md).
   int max_batch = 0;
   double max_batch_wait_ms = 2.0;
-  int max_in_flight = 8;  // queued frames per stream before reading pauses
+  // A stream's window: frames read but whose answers are not yet written to
+  // the client (decoding, queued, computed or waiting for the client to
+  // read). Reading pauses while it is full, so a stream holds at most this
+  // many decoded frames and answers.
+  int max_in_flight = 8;
   int64_t max_message_bytes = int64_t{16} << 20;
   int max_vertices = 200000;
   int max_streams = 64;
+  // A stream waiting this long on its client (no message while the server
+  // reads, or a response the client does not read) ends with
+  // DEADLINE_EXCEEDED and frees its slot.
   double stream_idle_seconds = 30;
   // After this long without frames the heap kept from inference goes back
   // to the kernel (logged); 0: never.
   double release_memory_idle_seconds = 10;
   int64_t target_cache_bytes = int64_t{512} << 20;  // shown in GetInfo
+
+  // Executors that keep heavy work off gRPC's callback threads. Registrations
+  // (RegisterTarget, inline neutrals of Retarget and TransferBlendshapes) and
+  // rig transfers share `registration_threads`, with at most
+  // `registration_queue` more waiting; frame decoding and stream starts run
+  // on `decode_threads` with `decode_queue` waiting (a stream has at most one
+  // frame decoding). A call arriving at a full queue gets UNAVAILABLE at once.
+  int registration_threads = 1;
+  int registration_queue = 4;
+  int decode_threads = 2;
+  int decode_queue = 64;
 
   // One line per finished stream and lifecycle events; null: silent.
   std::function<void(const std::string&)> log;
@@ -72,7 +87,12 @@ class RetargetServer {
   // Blocks until warm-up finished; returns its status.
   absl::Status WaitUntilServing();
   // Graceful stop: health NOT_SERVING, new calls refused with UNAVAILABLE,
-  // in-flight streams finish until `deadline_seconds`, then are cancelled.
+  // open streams go on until they end or `deadline_seconds` pass; then each
+  // ends with UNAVAILABLE ("resume after frame N") and calls still running
+  // 1 s later are cancelled. Returns once every call has finished: work
+  // already inside the engine (a registration, a batch) is not interrupted,
+  // so an executable that must exit by a deadline keeps its own watchdog
+  // (nfdt-server: --drain-seconds + 5 s).
   void Shutdown(double deadline_seconds);
 
   class Impl;
@@ -81,6 +101,15 @@ class RetargetServer {
   explicit RetargetServer(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// The server's bearer token: ReadBearerToken (core/base/credentials.h) of
+// `token_file`, else NFDT_TOKEN. A file or variable that is given but empty
+// or blank is FAILED_PRECONDITION (never "no token"); neither given: "".
+absl::StatusOr<std::string> LoadServerToken(const std::string& token_file);
+
+// The warning line a listener reachable from other machines without TLS or
+// without a token logs at start ("" when there is nothing to warn about).
+std::string SecurityWarning(const ServerOptions& options);
 
 // True when `listen` ("host:port", "[::1]:port", "localhost:port",
 // "unix:...") only accepts connections from this machine.

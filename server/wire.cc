@@ -23,6 +23,23 @@ absl::Status CheckFinite(const Positions& p, const std::string& what) {
   return absl::OkStatus();
 }
 
+// The first coordinate beyond `limit` in magnitude (a NaN counts as beyond).
+absl::Status CheckRange(const Positions& p, double limit,
+                        const std::string& what, const char* quantity) {
+  const double* values = p.data();
+  for (Eigen::Index i = 0; i < p.size(); ++i) {
+    if (!(std::abs(values[i]) <= limit)) {
+      const Eigen::Index vertex = i / 3;
+      return absl::InvalidArgumentError(absl::StrCat(
+          what, ": vertex ", vertex, " ", quantity, " ",
+          std::string(1, "xyz"[i % 3]), " = ", values[i],
+          std::isfinite(values[i]) ? absl::StrCat(" is beyond +-", limit)
+                                   : std::string(" is not finite")));
+    }
+  }
+  return absl::OkStatus();
+}
+
 void AppendLittleEndian(uint32_t bits, std::string* out) {
   for (int b = 0; b < 4; ++b)
     out->push_back(static_cast<char>(bits >> (8 * b)));
@@ -46,6 +63,8 @@ absl::StatusOr<Mesh> DecodeNeutral(const std::string& draco, int max_vertices,
                      " vertices, over the server limit of ", max_vertices));
   }
   NFDT_RETURN_IF_ERROR(CheckFinite(mesh->positions, field));
+  NFDT_RETURN_IF_ERROR(
+      CheckRange(mesh->positions, kMaxCoordinate, field, "coordinate"));
   absl::Status valid = mesh->Validate();
   if (!valid.ok()) {
     return absl::InvalidArgumentError(
@@ -59,7 +78,7 @@ absl::StatusOr<Positions> DecodeTemplatePositions(
     const Positions& template_neutral, const std::string& what) {
   const int vertices = static_cast<int>(template_neutral.rows());
   absl::StatusOr<Positions> positions =
-      DecodePositionsDraco(draco, /*expected_vertices=*/-1);
+      DecodePositionsDraco(draco, /*expected_vertices=*/vertices);
   if (!positions.ok()) {
     return absl::InvalidArgumentError(absl::StrCat(
         what, ": corrupt Draco point cloud: ", positions.status().message()));
@@ -73,7 +92,14 @@ absl::StatusOr<Positions> DecodeTemplatePositions(
   if (encoding == v1::FRAME_ENCODING_RELATIVE_TO_TEMPLATE) {
     *positions += template_neutral;
   }
+  NFDT_RETURN_IF_ERROR(
+      CheckRange(*positions, kMaxCoordinate, what, "coordinate"));
   return positions;
+}
+
+absl::Status CheckDisplacements(const Positions& displacements,
+                                const std::string& what) {
+  return CheckRange(displacements, kMaxDisplacement, what, "displacement");
 }
 
 void EncodeDisplacements(const Positions& d, v1::DisplacementEncoding encoding,

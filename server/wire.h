@@ -12,17 +12,31 @@
 
 namespace nfdt::service {
 
+// The largest |coordinate| accepted in a frame (millimetres) or a target
+// neutral (its units), and the largest |displacement| answered: beyond these
+// the network's answer is meaningless (a 1e30 coordinate makes every output
+// non-finite), so such input is refused and such output is an error.
+inline constexpr double kMaxCoordinate = 1e5;
+inline constexpr double kMaxDisplacement = 1e5;
+
 // A target neutral from a Draco mesh buffer; checks vertex count against
-// `max_vertices` (RESOURCE_EXHAUSTED) and finiteness (INVALID_ARGUMENT).
+// `max_vertices` (RESOURCE_EXHAUSTED), finiteness and kMaxCoordinate
+// (INVALID_ARGUMENT).
 absl::StatusOr<Mesh> DecodeNeutral(const std::string& draco, int max_vertices,
                                    const std::string& field);
 
 // Template positions of one frame (#Vtemplate by 3, millimetres), decoded
-// absolute or relative to `template_neutral` as `encoding` says. `what`
-// prefixes errors ("frame 12").
+// absolute or relative to `template_neutral` as `encoding` says; a buffer of
+// another vertex count, non-finite values or a coordinate beyond
+// kMaxCoordinate is INVALID_ARGUMENT. `what` prefixes errors ("frame 12").
 absl::StatusOr<Positions> DecodeTemplatePositions(
     const std::string& draco, v1::FrameEncoding encoding,
     const Positions& template_neutral, const std::string& what);
+
+// INVALID_ARGUMENT naming `what` and the vertex when a displacement is not
+// finite or beyond kMaxDisplacement (the input gave no usable answer).
+absl::Status CheckDisplacements(const Positions& displacements,
+                                const std::string& what);
 
 // Fills `out` with `displacements` (#V by 3, millimetres) in `encoding`.
 void EncodeDisplacements(const Positions& displacements,

@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -24,7 +25,8 @@ std::string ClientBinary() {
 absl::StatusOr<Process> Process::Start(
     const std::vector<std::string>& argv, const std::string& stdout_path,
     const std::string& stderr_path,
-    const std::map<std::string, std::string>& env) {
+    const std::map<std::string, std::string>& env,
+    long long address_space_bytes) {
   const pid_t pid = fork();
   if (pid < 0) return absl::InternalError("fork failed");
   if (pid == 0) {
@@ -32,6 +34,11 @@ absl::StatusOr<Process> Process::Start(
         open(stdout_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     const int err =
         open(stderr_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (address_space_bytes > 0) {
+      const rlimit limit = {static_cast<rlim_t>(address_space_bytes),
+                            static_cast<rlim_t>(address_space_bytes)};
+      setrlimit(RLIMIT_AS, &limit);
+    }
     if (out >= 0) dup2(out, 1);
     if (err >= 0) dup2(err, 2);
     for (const auto& [name, value] : env) {
@@ -107,7 +114,7 @@ absl::Status ServerProcess::Start(
                                    "1"};
   argv.insert(argv.end(), extra_flags.begin(), extra_flags.end());
   absl::StatusOr<Process> p =
-      Process::Start(argv, stdout_path_, stderr_path_, env);
+      Process::Start(argv, stdout_path_, stderr_path_, env, address_space_);
   if (!p.ok()) return p.status();
   process_ = *p;
   running_ = true;
@@ -147,6 +154,15 @@ absl::Status ServerProcess::WaitServing(
 
 void ServerProcess::Kill(int signal) {
   if (running_) process_.Signal(signal);
+}
+
+long long ServerProcess::ResidentBytes() const {
+  const std::string status =
+      ReadFileToString(absl::StrCat("/proc/", process_.pid(), "/status"))
+          .value_or("");
+  const size_t at = status.find("VmRSS:");
+  if (at == std::string::npos) return -1;
+  return std::atoll(status.c_str() + at + 6) * 1024;
 }
 
 std::string ServerProcess::Log() const {

@@ -19,11 +19,14 @@ std::string ClientBinary();  // build/client/nfdt-client
 class Process {
  public:
   // Starts argv[0] with argv; `env` entries are added to the environment
-  // (an empty value removes the variable).
+  // (an empty value removes the variable). `address_space_bytes` > 0 caps
+  // the child's virtual memory (RLIMIT_AS), so an allocation beyond it fails
+  // at once instead of paging the test machine.
   static absl::StatusOr<Process> Start(
       const std::vector<std::string>& argv, const std::string& stdout_path,
       const std::string& stderr_path,
-      const std::map<std::string, std::string>& env = {});
+      const std::map<std::string, std::string>& env = {},
+      long long address_space_bytes = 0);
   Process() = default;
 
   void Signal(int signal) const;
@@ -52,6 +55,12 @@ class ServerProcess {
                      int port = 0,
                      const std::map<std::string, std::string>& env = {});
   ~ServerProcess();
+  // RLIMIT_AS of the next Start (0: none).
+  void set_address_space_limit(long long bytes) { address_space_ = bytes; }
+  // Resident memory of the running server (VmRSS), bytes; -1 when unknown.
+  long long ResidentBytes() const;
+  pid_t pid() const { return process_.pid(); }
+  bool Exited() { return process_.Exited(); }
   // Polls grpc.health.v1 through nfdt-client until SERVING.
   absl::Status WaitServing(const std::vector<std::string>& client_flags = {});
   std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
@@ -64,6 +73,7 @@ class ServerProcess {
   Process process_;
   bool running_ = false;
   int port_ = 0;
+  long long address_space_ = 0;
   std::string stdout_path_, stderr_path_;
 };
 

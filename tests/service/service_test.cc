@@ -1,11 +1,16 @@
 // Integration tests of nfdt-server and nfdt-client: the real processes on
 // 127.0.0.1, a real (small) model file, the real client library and CLI.
+#include "server/service.h"
+
 #include <signal.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <thread>
@@ -247,14 +252,31 @@ class RawStream {
     r.mutable_frame()->set_positions_draco(bytes);
     return stream_->Write(r);
   }
-  // Reads until the end; returns the final status and frames answered.
-  grpc::Status Finish(int* answered = nullptr) {
+  bool End() {
+    v1::RetargetRequest r;
+    r.mutable_end();
+    return stream_->Write(r);
+  }
+  // Reads until the end; returns the final status and frames answered (and
+  // their results, when `frames` is given).
+  grpc::Status Finish(int* answered = nullptr,
+                      std::vector<v1::FrameResult>* frames = nullptr) {
     stream_->WritesDone();
     v1::RetargetResponse response;
     int n = 0;
-    while (stream_->Read(&response)) n += response.has_frame();
+    while (stream_->Read(&response)) {
+      n += response.has_frame();
+      if (frames != nullptr && response.has_frame()) {
+        frames->push_back(response.frame());
+      }
+    }
     if (answered) *answered = n;
     return stream_->Finish();
+  }
+  grpc::ClientContext& context() { return context_; }
+  grpc::ClientReaderWriter<v1::RetargetRequest, v1::RetargetResponse>&
+  stream() {
+    return *stream_;
   }
 
  private:
@@ -338,7 +360,7 @@ TEST_F(ServiceTest, EveryBadInputGetsItsStatusWhileAnotherStreamStreams) {
          s.Frame(2, good_frame);
          s.Frame(3, "not a draco buffer at all");
        }},
-      {"wrong vertex count", grpc::INVALID_ARGUMENT, "frame 4: 10 vertices",
+      {"wrong vertex count", grpc::INVALID_ARGUMENT, "frame 4: .*10 vertices",
        [&](RawStream& s) {
          s.Start(neutral);
          s.Frame(4, short_frame);
@@ -364,6 +386,31 @@ TEST_F(ServiceTest, EveryBadInputGetsItsStatusWhileAnotherStreamStreams) {
       {"frame before start", grpc::FAILED_PRECONDITION,
        "before the start message",
        [&](RawStream& s) { s.Frame(0, good_frame); }},
+      {"second start", grpc::FAILED_PRECONDITION, "a second start message",
+       [&](RawStream& s) {
+         s.Start(neutral);
+         s.Frame(1, good_frame);
+         s.Start(neutral);
+       }},
+      {"frame after end", grpc::FAILED_PRECONDITION,
+       "frame 2 after the end message",
+       [&](RawStream& s) {
+         s.Start(neutral);
+         s.Frame(1, good_frame);
+         s.End();
+         s.Frame(2, good_frame);
+       }},
+      {"start after end", grpc::FAILED_PRECONDITION,
+       "start message after the end message",
+       [&](RawStream& s) {
+         s.Start(neutral);
+         s.End();
+         s.Start(neutral);
+       }},
+      {"end before start", grpc::FAILED_PRECONDITION,
+       "end message before the start message", [&](RawStream& s) { s.End(); }},
+      {"huge unknown id", grpc::NOT_FOUND, "bytes\\) is not registered",
+       [&](RawStream& s) { s.StartWithId(std::string(100000, 'a')); }},
   };
   for (const Case& c : cases) {
     RawStream stream(server.address());
@@ -373,6 +420,23 @@ TEST_F(ServiceTest, EveryBadInputGetsItsStatusWhileAnotherStreamStreams) {
         << c.name << ": " << status.error_message();
     EXPECT_THAT(status.error_message(), ::testing::ContainsRegex(c.message))
         << c.name;
+    // Echoed names are cut short: the status fits gRPC's metadata limit.
+    EXPECT_LT(status.error_message().size(), 1024u) << c.name;
+  }
+  {  // RegisterTarget checks the size before decoding anything.
+    auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+        server.address(), grpc::InsecureChannelCredentials()));
+    for (const std::string& bytes :
+         {std::string(300 * 1024, 'x'), neutral + std::string(300 * 1024, 0)}) {
+      grpc::ClientContext context;
+      v1::RegisterTargetRequest request;
+      request.set_neutral_draco(bytes);
+      v1::RegisterTargetResponse response;
+      grpc::Status status = stub->RegisterTarget(&context, request, &response);
+      EXPECT_EQ(status.error_code(), grpc::RESOURCE_EXHAUSTED)
+          << status.error_message();
+      EXPECT_THAT(status.error_message(), HasSubstr("over the limit"));
+    }
   }
   {  // No first message: the idle limit ends it.
     grpc::ClientContext context;
@@ -665,6 +729,325 @@ TEST_F(ServiceTest, TransfersTheTemplateRig) {
   grpc::Status status = stub->RegisterTarget(&context, request, &response);
   EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT);
   EXPECT_THAT(status.error_message(), HasSubstr("target_units"));
+}
+
+// A lossless frame of `t` whose Draco header claims 2^31-1 points (the
+// point count follows the 11-byte header of a sequential point cloud); ""
+// when the encoder's layout is not the one expected.
+std::string HugePointCountFrame(const Positions& t) {
+  absl::StatusOr<std::string> bytes = EncodePositionsDraco(t, {0, 5});
+  if (!bytes.ok() || bytes->size() < 15) return "";
+  int32_t count = 0;
+  std::memcpy(&count, bytes->data() + 11, 4);
+  if (count != t.rows()) return "";
+  const int32_t huge = std::numeric_limits<int32_t>::max();
+  std::memcpy(&(*bytes)[11], &huge, 4);
+  return *bytes;
+}
+
+// Whether core/io's DecodePositionsDraco refuses `bytes` (INVALID_ARGUMENT)
+// before allocating for its header's count: decoded in a child process
+// allowed 1 GiB more address space than it has.
+bool CoreIoRefusesUpFront(const std::string& bytes, int vertices) {
+  const std::string status = ReadFileToString("/proc/self/status").value_or("");
+  const size_t at = status.find("VmSize:");
+  if (at == std::string::npos) return false;
+  const long long size = std::atoll(status.c_str() + at + 7) * 1024;
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const rlimit limit = {static_cast<rlim_t>(size + (1LL << 30)),
+                          static_cast<rlim_t>(size + (1LL << 30))};
+    setrlimit(RLIMIT_AS, &limit);
+    alarm(20);
+    try {
+      absl::StatusOr<Positions> p = DecodePositionsDraco(bytes, vertices);
+      _exit(!p.ok() && p.status().code() == absl::StatusCode::kInvalidArgument
+                ? 0
+                : 1);
+    } catch (...) {
+      _exit(2);
+    }
+  }
+  int wstatus = 0;
+  waitpid(pid, &wstatus, 0);
+  return WIFEXITED(wstatus) && WEXITSTATUS(wstatus) == 0;
+}
+
+// Polls (up to `seconds`) until the server process has exited.
+bool WaitForExit(ServerProcess& server, double seconds) {
+  const auto deadline = std::chrono::steady_clock::now() +
+                        std::chrono::milliseconds(int(seconds * 1000));
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (server.Exited()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return server.Exited();
+}
+
+double SecondsSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t)
+      .count();
+}
+
+TEST_F(ServiceTest, HugeDracoPointCountEndsTheCallAndFreesItsSlot) {
+  const Positions& t = world_->template_rig.neutral.positions;
+  const std::string huge = HugePointCountFrame(t);
+  ASSERT_FALSE(huge.empty()) << "Draco's sequential header changed";
+  // Where core/io bounds the count before allocating, the frame is simply
+  // invalid; where it does not yet, the server (capped at 4 GiB of address
+  // space here) runs out of memory decoding it and must still answer.
+  const bool bounded = CoreIoRefusesUpFront(huge, static_cast<int>(t.rows()));
+  const grpc::StatusCode expected =
+      bounded ? grpc::INVALID_ARGUMENT : grpc::RESOURCE_EXHAUSTED;
+  std::cout << (bounded ? "core/io refuses the header: INVALID_ARGUMENT\n"
+                        : "core/io allocates for the header's count: the "
+                          "capped server answers RESOURCE_EXHAUSTED\n");
+  ServerProcess server;
+  server.set_address_space_limit(4LL << 30);
+  ASSERT_OK(server.Start(Model(), *dir_,
+                         {"--max-streams", "1", "--drain-seconds", "1"}));
+  ASSERT_OK(server.WaitServing());
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  ASSERT_OK_AND_ASSIGN(std::string good_frame, EncodePositionsDraco(t));
+  // One stream slot: each round needs the slot the last one held.
+  for (int round = 0; round < 3; ++round) {
+    RawStream stream(server.address());
+    stream.Start(neutral);
+    stream.Frame(1, good_frame);
+    stream.Frame(2, huge);
+    const auto start = std::chrono::steady_clock::now();
+    const grpc::Status status = stream.Finish();
+    EXPECT_EQ(status.error_code(), expected) << status.error_message();
+    EXPECT_THAT(status.error_message(), HasSubstr("frame 2"));
+    EXPECT_LT(SecondsSince(start), 15.0);
+  }
+  {
+    RawStream stream(server.address());
+    stream.Start(neutral);
+    stream.Frame(0, good_frame);
+    stream.End();
+    int answered = 0;
+    const grpc::Status status = stream.Finish(&answered);
+    EXPECT_TRUE(status.ok()) << status.error_message();
+    EXPECT_EQ(answered, 1);
+  }
+  {  // The same bytes as a rig shape.
+    auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+        server.address(), grpc::InsecureChannelCredentials()));
+    grpc::ClientContext context;
+    v1::TransferBlendshapesRequest request;
+    request.set_neutral_draco(neutral);
+    v1::TemplateShape* shape = request.add_shapes();
+    shape->set_name("huge");
+    shape->set_positions_draco(huge);
+    auto reader = stub->TransferBlendshapes(&context, request);
+    v1::TransferBlendshapesResponse response;
+    while (reader->Read(&response)) {
+    }
+    const grpc::Status status = reader->Finish();
+    EXPECT_EQ(status.error_code(), expected) << status.error_message();
+    EXPECT_THAT(status.error_message(), HasSubstr("shapes[0]"));
+  }
+  server.Kill(SIGTERM);
+  EXPECT_TRUE(WaitForExit(server, 1 + 5 + 2)) << server.Log();
+  EXPECT_EQ(server.Wait(), 0);
+}
+
+// The float32 values of an answer.
+std::vector<float> Floats(const v1::Displacements& d) {
+  std::vector<float> out(d.data().size() / 4);
+  std::memcpy(out.data(), d.data().data(), out.size() * 4);
+  return out;
+}
+
+TEST_F(ServiceTest, RefusesCoordinatesOutOfRangeAndNeverAnswersNonFinite) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_));
+  ASSERT_OK(server.WaitServing());
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  const Positions& t = world_->template_rig.neutral.positions;
+  ASSERT_OK_AND_ASSIGN(std::string good_frame, EncodePositionsDraco(t));
+  for (const double value : {1e30, -2e5}) {
+    Positions far = t;
+    far(7, 1) = value;
+    ASSERT_OK_AND_ASSIGN(std::string bytes, EncodePositionsDraco(far, {0, 5}));
+    RawStream stream(server.address());
+    stream.Start(neutral);
+    stream.Frame(1, good_frame);
+    stream.Frame(2, bytes);
+    const grpc::Status status = stream.Finish();
+    EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT) << value;
+    EXPECT_THAT(status.error_message(),
+                HasSubstr("frame 2: vertex 7 coordinate y"));
+  }
+  {  // A target neutral out of range.
+    Mesh far = world_->target_neutral;
+    far.positions(3, 0) = 1e30;
+    ASSERT_OK_AND_ASSIGN(std::string bytes, EncodeMeshDraco(far, {0, 5}));
+    auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+        server.address(), grpc::InsecureChannelCredentials()));
+    grpc::ClientContext context;
+    v1::RegisterTargetRequest request;
+    request.set_neutral_draco(bytes);
+    v1::RegisterTargetResponse response;
+    const grpc::Status status =
+        stub->RegisterTarget(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT);
+    EXPECT_THAT(status.error_message(),
+                HasSubstr("neutral_draco: vertex 3 coordinate x"));
+  }
+  // Inside the range but far from any face: an answer, if there is one, is
+  // finite and within the displacement bound; otherwise an error naming
+  // the frame, never OK with garbage.
+  for (const double value : {9e4, -5e4, 3e3}) {
+    Positions far = t;
+    far(7, 1) = value;
+    ASSERT_OK_AND_ASSIGN(std::string bytes, EncodePositionsDraco(far, {0, 5}));
+    RawStream stream(server.address());
+    stream.Start(neutral);
+    stream.Frame(3, bytes);
+    stream.End();
+    std::vector<v1::FrameResult> frames;
+    const grpc::Status status = stream.Finish(nullptr, &frames);
+    if (status.ok()) {
+      ASSERT_EQ(frames.size(), 1u);
+      for (float f : Floats(frames[0].displacements())) {
+        ASSERT_TRUE(std::isfinite(f) && std::abs(f) <= 1e5) << value;
+      }
+    } else {
+      EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT);
+      EXPECT_THAT(status.error_message(), HasSubstr("frame 3: vertex"));
+    }
+    std::cout << "coordinate " << value << ": "
+              << (status.ok() ? "finite answer" : status.error_message())
+              << "\n";
+  }
+}
+
+TEST_F(ServiceTest, BlankTokenRefusesToStartAndExposedListenersWarn) {
+  const std::string blank = *dir_ + "/blank_token";
+  const std::string empty = *dir_ + "/empty_token";
+  ASSERT_OK(WriteFileAtomically(blank, "  \n\t\n"));
+  ASSERT_OK(WriteFileAtomically(empty, ""));
+  const std::vector<std::string> base = {ServerBinary(), "--model", Model(),
+                                         "--listen", "127.0.0.1:0"};
+  for (const std::string& file : {blank, empty}) {
+    std::vector<std::string> argv = base;
+    argv.insert(argv.end(), {"--token-file", file});
+    std::string err;
+    EXPECT_EQ(RunProcess(argv, nullptr, &err, {{"NFDT_TOKEN", ""}}), 1);
+    EXPECT_THAT(err, HasSubstr("is empty or blank"));
+  }
+  std::string err;
+  EXPECT_EQ(RunProcess(base, nullptr, &err, {{"NFDT_TOKEN", " \t "}}), 1);
+  EXPECT_THAT(err, HasSubstr("NFDT_TOKEN is empty or blank"));
+
+  service::ServerOptions o;
+  o.listen = "0.0.0.0:50051";
+  o.allow_insecure_remote = true;
+  EXPECT_THAT(service::SecurityWarning(o),
+              HasSubstr("without TLS and without a token"));
+  o.token = "t";
+  EXPECT_THAT(service::SecurityWarning(o), HasSubstr("plaintext"));
+  o.listen = "127.0.0.1:50051";
+  EXPECT_EQ(service::SecurityWarning(o), "");
+}
+
+TEST_F(ServiceTest, GetInfoCountsTargetsAndStreamsAndHealthWaits) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_, {"--max-streams", "1"}));
+  // health --wait polls until the warm-up is done.
+  std::string out;
+  EXPECT_EQ(
+      Client({"health", "--server", server.address(), "--wait", "60"}, &out),
+      0);
+  EXPECT_EQ(out, "SERVING\n");
+  auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+      server.address(), grpc::InsecureChannelCredentials()));
+  auto info = [&] {
+    grpc::ClientContext context;
+    v1::GetInfoRequest request;
+    v1::GetInfoResponse response;
+    EXPECT_TRUE(stub->GetInfo(&context, request, &response).ok());
+    return response;
+  };
+  EXPECT_EQ(info().registered_targets(), 1);  // the warm-up's template
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  for (int i = 0; i < 2; ++i) {
+    grpc::ClientContext context;
+    v1::RegisterTargetRequest request;
+    request.set_neutral_draco(neutral);
+    v1::RegisterTargetResponse response;
+    ASSERT_TRUE(stub->RegisterTarget(&context, request, &response).ok());
+    EXPECT_EQ(response.already_registered(), i == 1);
+  }
+  EXPECT_EQ(info().registered_targets(), 2);
+  {  // The one stream slot taken: another stream is UNAVAILABLE.
+    RawStream first(server.address());
+    first.Start(neutral);
+    for (int i = 0; i < 100 && info().active_streams() == 0; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    EXPECT_EQ(info().active_streams(), 1);
+    RawStream second(server.address());
+    second.Start(neutral);
+    const grpc::Status status = second.Finish();
+    EXPECT_EQ(status.error_code(), grpc::UNAVAILABLE);
+    EXPECT_THAT(status.error_message(), HasSubstr("stream limit"));
+    first.context().TryCancel();  // the server logs CANCELLED
+    EXPECT_EQ(first.Finish().error_code(), grpc::CANCELLED);
+  }
+  for (int i = 0;
+       i < 100 && server.Log().find("outcome=CANCELLED") == std::string::npos;
+       ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_THAT(server.Log(), HasSubstr("outcome=CANCELLED"));
+  EXPECT_EQ(info().active_streams(), 0);
+  // Nothing listening: --wait gives up after its seconds (exit 3).
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_EQ(Client({"health", "--server", "127.0.0.1:1", "--wait", "1"}), 3);
+  EXPECT_LT(SecondsSince(start), 20.0);
+}
+
+TEST_F(ServiceTest, DrainLetsOpenStreamsFinishAndRefusesNewOnes) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_, {"--drain-seconds", "20"}));
+  ASSERT_OK(server.WaitServing());
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  ASSERT_OK_AND_ASSIGN(std::string frame,
+                       EncodePositionsDraco(world_->frames[3]));
+  RawStream stream(server.address());
+  stream.Start(neutral);
+  v1::RetargetResponse response;
+  ASSERT_TRUE(stream.stream().Read(&response));  // started
+  ASSERT_TRUE(response.has_started());
+  server.Kill(SIGTERM);
+  for (int i = 0;
+       i < 250 && server.Log().find("draining 1 streams") == std::string::npos;
+       ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_THAT(server.Log(), HasSubstr("draining 1 streams"));
+  {  // New calls are refused while it drains.
+    RawStream late(server.address());
+    late.Start(neutral);
+    const grpc::Status status = late.Finish();
+    EXPECT_EQ(status.error_code(), grpc::UNAVAILABLE);
+    EXPECT_THAT(status.error_message(), HasSubstr("shutting down"));
+  }
+  for (int f = 0; f < 20; ++f) ASSERT_TRUE(stream.Frame(f, frame));
+  stream.End();
+  int answered = 0;
+  const grpc::Status status = stream.Finish(&answered);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(answered, 20);
+  EXPECT_TRUE(WaitForExit(server, 10)) << server.Log();
+  EXPECT_EQ(server.Wait(), 0);
 }
 
 }  // namespace
