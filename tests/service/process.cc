@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <fstream>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
@@ -157,12 +158,15 @@ void ServerProcess::Kill(int signal) {
 }
 
 long long ServerProcess::ResidentBytes() const {
-  const std::string status =
-      ReadFileToString(absl::StrCat("/proc/", process_.pid(), "/status"))
-          .value_or("");
-  const size_t at = status.find("VmRSS:");
-  if (at == std::string::npos) return -1;
-  return std::atoll(status.c_str() + at + 6) * 1024;
+  // procfs files report no size: read them as a stream.
+  std::ifstream in(absl::StrCat("/proc/", process_.pid(), "/status"));
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("VmRSS:", 0) == 0) {
+      return std::atoll(line.c_str() + 6) * 1024;
+    }
+  }
+  return -1;
 }
 
 std::string ServerProcess::Log() const {

@@ -7,11 +7,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <thread>
 
@@ -25,6 +27,7 @@
 #include "draco/compression/encode.h"
 #include "draco/point_cloud/point_cloud.h"
 #include "gmock/gmock.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "nfdt/v1/nfdt.grpc.pb.h"
@@ -749,10 +752,14 @@ std::string HugePointCountFrame(const Positions& t) {
 // before allocating for its header's count: decoded in a child process
 // allowed 1 GiB more address space than it has.
 bool CoreIoRefusesUpFront(const std::string& bytes, int vertices) {
-  const std::string status = ReadFileToString("/proc/self/status").value_or("");
-  const size_t at = status.find("VmSize:");
-  if (at == std::string::npos) return false;
-  const long long size = std::atoll(status.c_str() + at + 7) * 1024;
+  std::ifstream in("/proc/self/status");  // procfs: no size, read a stream
+  std::string line;
+  long long size = -1;
+  while (std::getline(in, line)) {
+    if (line.rfind("VmSize:", 0) == 0)
+      size = std::atoll(line.c_str() + 7) * 1024;
+  }
+  if (size < 0) return false;
   const pid_t pid = fork();
   if (pid == 0) {
     const rlimit limit = {static_cast<rlim_t>(size + (1LL << 30)),
@@ -1048,6 +1055,273 @@ TEST_F(ServiceTest, DrainLetsOpenStreamsFinishAndRefusesNewOnes) {
   EXPECT_EQ(answered, 20);
   EXPECT_TRUE(WaitForExit(server, 10)) << server.Log();
   EXPECT_EQ(server.Wait(), 0);
+}
+
+// Reads GetInfo's live figures.
+v1::GetInfoResponse Info(v1::Retargeting::Stub& stub) {
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::seconds(10));
+  v1::GetInfoRequest request;
+  v1::GetInfoResponse response;
+  EXPECT_TRUE(stub.GetInfo(&context, request, &response).ok());
+  return response;
+}
+
+// A large target (40,000 vertices: 480 KB per float32 answer) on a model
+// whose induced attention is linear in the target's size.
+class LargeTargetTest : public ServiceTest {
+ protected:
+  static void SetUpTestSuite() {
+    ServiceTest::SetUpTestSuite();
+    TestModelOptions options;
+    options.attention = "induced";
+    ASSERT_OK(WriteTestModel(*world_, InducedModel(), options));
+  }
+  static std::string InducedModel() { return *dir_ + "/induced.nfdt"; }
+  static Mesh LargeTarget() { return DomeMesh(200, 1.15); }
+};
+
+// Bound on what a stream that stops reading may add to the server's
+// resident memory: its window (8 answers of 480 KB, their frames) plus
+// gRPC's flow-control buffers, with room for allocator noise. An unbounded
+// write queue grows by 480 KB per frame the client sends.
+constexpr long long kStalledStreamRssBound = 96LL << 20;
+
+TEST_F(LargeTargetTest,
+       AClientThatStopsReadingIsEndedAndTheServerStaysBounded) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(InducedModel(), *dir_,
+                         {"--stream-idle-seconds", "2", "--max-in-flight", "8",
+                          "--drain-seconds", "1"}));
+  ASSERT_OK(server.WaitServing());
+  auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+      server.address(), grpc::InsecureChannelCredentials()));
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(LargeTarget(), {0, 5}));
+  ASSERT_OK_AND_ASSIGN(std::string frame,
+                       EncodePositionsDraco(world_->frames[5]));
+  std::string id;
+  {  // Registered, and streamed by a reading client, so the baseline holds
+     // the target and the inference's working memory.
+    auto start = std::chrono::steady_clock::now();
+    RawStream stream(server.address());
+    stream.Start(neutral);
+    for (int f = 0; f < 16; ++f) stream.Frame(f, frame);
+    stream.End();
+    int answered = 0;
+    ASSERT_TRUE(stream.Finish(&answered).ok());
+    ASSERT_EQ(answered, 16);
+    std::cout << "registration + 16 frames of a 40k-vertex target: "
+              << SecondsSince(start) << " s\n";
+    grpc::ClientContext context;
+    v1::RegisterTargetRequest request;
+    request.set_neutral_draco(neutral);
+    v1::RegisterTargetResponse response;
+    ASSERT_TRUE(stub->RegisterTarget(&context, request, &response).ok());
+    id = response.target_id();
+  }
+  const long long baseline = server.ResidentBytes();
+  ASSERT_GT(baseline, 0);
+
+  RawStream stream(server.address());
+  std::atomic<int> sent{0};
+  const auto start = std::chrono::steady_clock::now();
+  std::thread writer([&] {
+    if (!stream.StartWithId(id)) return;
+    for (int f = 0; f < 2000 && stream.Frame(f, frame); ++f) ++sent;
+  });
+  long long peak = baseline;
+  bool seen_open = false, ended = false;
+  while (SecondsSince(start) < 20) {
+    peak = std::max(peak, server.ResidentBytes());
+    const int open = Info(*stub).active_streams();
+    seen_open = seen_open || open == 1;
+    if (seen_open && open == 0) {
+      ended = true;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  const double ended_after = SecondsSince(start);
+  EXPECT_TRUE(ended) << "the stalled stream kept its slot";
+  // Now read what is left: the answers the window held, then the status.
+  int answered = 0;
+  v1::RetargetResponse response;
+  while (stream.stream().Read(&response)) answered += response.has_frame();
+  writer.join();
+  const grpc::Status status = stream.stream().Finish();
+  std::printf(
+      "stalled reader: %d frames sent, slot freed after %.1f s, %d answers "
+      "read after; server RSS %.1f MiB -> peak %.1f MiB (+%.1f MiB, bound "
+      "%lld MiB); status %d %s\n",
+      sent.load(), ended_after, answered, baseline / 1048576.0,
+      peak / 1048576.0, (peak - baseline) / 1048576.0,
+      kStalledStreamRssBound >> 20, status.error_code(),
+      status.error_message().c_str());
+  // Only the window (and what gRPC had taken) was answered: reading paused.
+  EXPECT_LE(answered, 2 * 8);
+  EXPECT_LT(peak - baseline, kStalledStreamRssBound);
+  EXPECT_EQ(status.error_code(), grpc::DEADLINE_EXCEEDED)
+      << status.error_message();
+  EXPECT_THAT(status.error_message(), HasSubstr("read no response"));
+  server.Kill(SIGTERM);
+  EXPECT_TRUE(WaitForExit(server, 1 + 5 + 2)) << server.Log();
+}
+
+// Milliseconds since `t`.
+double MsSince(std::chrono::steady_clock::time_point t) {
+  return 1000 * SecondsSince(t);
+}
+
+TEST_F(LargeTargetTest, LightCallsAnswerWhileLargeRegistrationsRun) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(
+      InducedModel(), *dir_,
+      {"--registration-threads", "1", "--registration-queue", "5"}));
+  ASSERT_OK(server.WaitServing());
+  auto channel =
+      grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials());
+  auto stub = v1::Retargeting::NewStub(channel);
+  auto health = grpc::health::v1::Health::NewStub(channel);
+  ASSERT_OK_AND_ASSIGN(std::string small,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  std::string small_id;
+  {
+    grpc::ClientContext context;
+    v1::RegisterTargetRequest request;
+    request.set_neutral_draco(small);
+    v1::RegisterTargetResponse response;
+    ASSERT_TRUE(stub->RegisterTarget(&context, request, &response).ok());
+    small_id = response.target_id();
+  }
+  ASSERT_OK_AND_ASSIGN(std::string frame,
+                       EncodePositionsDraco(world_->frames[2]));
+
+  // Four large registrations of another topology and a rig transfer onto a
+  // fifth, each on its own connection.
+  std::vector<std::string> large;
+  for (int k = 0; k < 5; ++k) {
+    ASSERT_OK_AND_ASSIGN(
+        large.emplace_back(),
+        EncodeMeshDraco(DomeMesh(330, 1.15 + 0.01 * k), {0, 5}));
+  }
+  std::atomic<int> heavy_running{5};
+  std::vector<std::thread> heavy;
+  std::vector<grpc::Status> heavy_status(5);
+  for (int k = 0; k < 5; ++k) {
+    heavy.emplace_back([&, k] {
+      auto own = v1::Retargeting::NewStub(grpc::CreateCustomChannel(
+          server.address(), grpc::InsecureChannelCredentials(), [k] {
+            grpc::ChannelArguments args;
+            args.SetInt("nfdt.heavy", k);  // a channel of its own
+            return args;
+          }()));
+      const std::string* neutral = &large[k];
+      grpc::ClientContext context;
+      if (k < 4) {
+        v1::RegisterTargetRequest request;
+        request.set_neutral_draco(*neutral);
+        v1::RegisterTargetResponse response;
+        heavy_status[k] = own->RegisterTarget(&context, request, &response);
+      } else {
+        v1::TransferBlendshapesRequest request;
+        request.set_neutral_draco(*neutral);
+        auto reader = own->TransferBlendshapes(&context, request);
+        v1::TransferBlendshapesResponse response;
+        while (reader->Read(&response)) {
+        }
+        heavy_status[k] = reader->Finish();
+      }
+      --heavy_running;
+    });
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  // One registration runs and five may wait: of four more calls at once,
+  // those beyond the queue are refused at once (one that got in expires
+  // after 1 s, and its work is skipped).
+  std::atomic<int> refused{0};
+  std::atomic<double> refused_ms{0};
+  std::vector<std::thread> extras;
+  for (int i = 0; i < 4; ++i) {
+    extras.emplace_back([&] {
+      grpc::ClientContext context;
+      context.set_deadline(std::chrono::system_clock::now() +
+                           std::chrono::seconds(1));
+      v1::RegisterTargetRequest request;
+      request.set_neutral_draco(small);
+      v1::RegisterTargetResponse response;
+      const auto t = std::chrono::steady_clock::now();
+      const grpc::Status status =
+          stub->RegisterTarget(&context, request, &response);
+      if (status.error_code() == grpc::UNAVAILABLE) {
+        ++refused;
+        refused_ms = std::max(refused_ms.load(), MsSince(t));
+        EXPECT_THAT(status.error_message(), HasSubstr("queue is full"));
+      }
+    });
+  }
+  for (std::thread& t : extras) t.join();
+
+  double worst_health = 0, worst_info = 0, worst_frame = 0;
+  int rounds = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (heavy_running.load() > 0 && SecondsSince(start) < 60) {
+    auto t = std::chrono::steady_clock::now();
+    {
+      grpc::ClientContext context;
+      grpc::health::v1::HealthCheckRequest request;
+      grpc::health::v1::HealthCheckResponse response;
+      EXPECT_TRUE(health->Check(&context, request, &response).ok());
+    }
+    worst_health = std::max(worst_health, MsSince(t));
+    t = std::chrono::steady_clock::now();
+    Info(*stub);
+    worst_info = std::max(worst_info, MsSince(t));
+    t = std::chrono::steady_clock::now();
+    {
+      RawStream stream(server.address());
+      stream.StartWithId(small_id);
+      stream.Frame(0, frame);
+      v1::RetargetResponse response;
+      while (stream.stream().Read(&response) && !response.has_frame()) {
+      }
+      EXPECT_TRUE(response.has_frame());
+      worst_frame = std::max(worst_frame, MsSince(t));
+      stream.End();
+      stream.Finish();
+    }
+    if (heavy_running.load() > 0) ++rounds;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  const double heavy_seconds = SecondsSince(start);
+  for (std::thread& t : heavy) t.join();
+  // Which calls found the queue full depends on when their bytes arrived;
+  // that some did, and only with UNAVAILABLE, does not.
+  int heavy_ok = 0;
+  for (int k = 0; k < 5; ++k) {
+    if (heavy_status[k].error_code() == grpc::UNAVAILABLE) {
+      ++refused;
+      EXPECT_THAT(heavy_status[k].error_message(), HasSubstr("queue is full"));
+    } else {
+      EXPECT_TRUE(heavy_status[k].ok())
+          << k << ": " << heavy_status[k].error_message();
+      heavy_ok += heavy_status[k].ok();
+    }
+  }
+  EXPECT_GT(refused.load(), 0);
+  EXPECT_GE(heavy_ok, 3);
+  std::printf(
+      "under 4 registrations (108,900 vertices, other topology) and a rig "
+      "transfer, %.1f s, %d rounds: worst health %.0f ms, GetInfo %.0f ms, "
+      "new stream's first frame %.0f ms; %d heavy calls ok, %d calls refused "
+      "(queue full), the slowest extra refusal in %.0f ms\n",
+      heavy_seconds, rounds, worst_health, worst_info, worst_frame, heavy_ok,
+      refused.load(), refused_ms.load());
+  EXPECT_GT(rounds, 0);
+  EXPECT_LT(worst_health, 1000);
+  EXPECT_LT(worst_info, 1000);
+  EXPECT_LT(worst_frame, 1000);
 }
 
 }  // namespace
