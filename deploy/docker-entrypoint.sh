@@ -55,6 +55,11 @@ if [[ "${NFDT_ALLOW_INSECURE_REMOTE:-0}" == "1" ]]; then
   args+=("--allow-insecure-remote")
 fi
 
+# Prometheus text endpoint (GET /metrics), e.g. 0.0.0.0:9090.
+if [[ -n "${NFDT_METRICS_LISTEN:-}" ]]; then
+  args+=("--metrics-listen=${NFDT_METRICS_LISTEN}")
+fi
+
 # The token: a file (a mounted Secret, preferred) or NFDT_TOKEN, which the
 # server reads from its environment itself, so it never shows in `ps`.
 if [[ -n "${NFDT_TOKEN_FILE:-}" ]]; then

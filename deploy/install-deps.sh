@@ -21,6 +21,8 @@ build_packages=(
   libeigen3-dev libdraco-dev libceres-dev libopenmesh-dev libabsl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libtinygltf-dev nlohmann-json3-dev libstb-dev
+  # nfdt-server's Prometheus endpoint (--metrics-listen, issue 27)
+  libmicrohttpd-dev
   # Blender add-on and its tests (issue 9): stubs from grpc_python_plugin
   blender python3-grpcio python3-protobuf zip
   # test certificates for the TLS integration tests

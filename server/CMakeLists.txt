@@ -2,6 +2,9 @@
 # dynamic batcher, limits, TLS and tokens); nfdt-server: its thin main().
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
+find_package(PkgConfig REQUIRED)
+# The Prometheus endpoint's HTTP server (Debian: libmicrohttpd-dev).
+pkg_check_modules(MICROHTTPD REQUIRED IMPORTED_TARGET libmicrohttpd)
 
 add_library(nfdt_service
   auth.cc
@@ -9,6 +12,7 @@ add_library(nfdt_service
   grpc_status.cc
   inference_worker.cc
   lifecycle.cc
+  metrics.cc
   service.cc
   stream_reactor.cc
   targets.cc
@@ -18,7 +22,7 @@ add_library(nfdt_service
 target_link_libraries(nfdt_service
   PUBLIC nfdt_nn nfdt_geometry absl::status absl::statusor
   PRIVATE nfdt_proto nfdt_io nfdt_base gRPC::grpc++ gRPC::grpc++_reflection
-          absl::strings absl::str_format)
+          absl::strings absl::str_format PkgConfig::MICROHTTPD)
 
 add_executable(nfdt-server main.cc)
 target_link_libraries(nfdt-server PRIVATE nfdt_service nfdt_nn nfdt_base

@@ -65,6 +65,13 @@ absl::Status RetargetServer::Impl::Start() {
   decode_ = std::make_unique<BoundedExecutor>("decode", options_.decode_threads,
                                               options_.decode_queue);
 
+  if (!options_.metrics_listen.empty()) {
+    NFDT_ASSIGN_OR_RETURN(
+        metrics_endpoint_,
+        MetricsEndpoint::Start(options_.metrics_listen,
+                               [this] { return RenderMetrics(); }));
+  }
+
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -173,11 +180,48 @@ void RetargetServer::Impl::Stop(double deadline_seconds) {
   monitor_cv_.notify_all();
   if (monitor_.joinable()) monitor_.join();
   if (server_ != nullptr) server_->Wait();
+  metrics_endpoint_.reset();  // it reads the executors
   heavy_.reset();  // runs what is queued: cancelled calls end at once
   decode_.reset();
   worker_.reset();  // after the decoders, which submit to it
   if (warmup_.joinable()) warmup_.join();
   if (server_ != nullptr) Log("stopped");
+}
+
+std::string RetargetServer::Impl::RenderMetrics() {
+  std::vector<Gauge> gauges;
+  {
+    std::lock_guard<std::mutex> lock(streams_mu_);
+    gauges.push_back({"nfdt_streams_open",
+                      "Retarget streams not yet finished.",
+                      {{"", double(active_streams_)}}});
+  }
+  gauges.push_back({"nfdt_registered_targets",
+                    "Resident targets this server registered.",
+                    {{"", double(RegisteredTargets())}}});
+  Gauge queued{
+      "nfdt_executor_queued", "Tasks waiting for an executor thread.", {}};
+  Gauge running{"nfdt_executor_running", "Tasks running on an executor.", {}};
+  Gauge refused{"nfdt_executor_refused",
+                "Calls refused since start because the queue was full.",
+                {}};
+  for (const BoundedExecutor* e : {heavy_.get(), decode_.get()}) {
+    if (e == nullptr) continue;
+    const std::string label = absl::StrCat("executor=\"", e->name(), "\"");
+    queued.values.push_back({label, double(e->queued())});
+    running.values.push_back({label, double(e->running())});
+    refused.values.push_back({label, double(e->refused())});
+  }
+  gauges.push_back(std::move(queued));
+  gauges.push_back(std::move(running));
+  gauges.push_back(std::move(refused));
+  gauges.push_back({"nfdt_serving",
+                    "1 once warmed up, 0 while draining.",
+                    {{"", ready_.load() && !draining_.load() ? 1.0 : 0.0}}});
+  gauges.push_back({"process_resident_memory_bytes",
+                    "Resident memory of the server process.",
+                    {{"", ResidentMemoryBytes()}}});
+  return metrics_.Render(gauges);
 }
 
 }  // namespace nfdt::service

@@ -76,6 +76,10 @@ int Run(int argc, char** argv) {
                "file holding the bearer token every call must carry "
                "(default: env NFDT_TOKEN; none: no token check; an empty or "
                "blank file or variable refuses to start)");
+  flags.String("metrics-listen", &o.metrics_listen,
+               "IPV4:PORT of a Prometheus text endpoint (GET /metrics; port "
+               "0: any free one, printed as \"metrics on HOST:PORT\"); "
+               "default: none");
   flags.Bool("allow-insecure-remote", &allow_insecure_remote,
              "allow a non-loopback --listen without TLS and a token");
   absl::Status parsed = flags.Parse(argc, argv);
@@ -134,6 +138,7 @@ int Run(int argc, char** argv) {
     std::cerr << "nfdt-server: " << engine.status().message() << "\n";
     return 1;
   }
+  const std::string o_metrics_listen = o.metrics_listen;
   auto server =
       nfdt::service::RetargetServer::Start(std::move(*engine), std::move(o));
   if (!server.ok()) {
@@ -142,6 +147,11 @@ int Run(int argc, char** argv) {
   }
   const std::string host = listen.substr(0, listen.rfind(':'));
   std::cout << "listening on " << host << ":" << (*server)->port() << std::endl;
+  if ((*server)->metrics_port() != 0) {
+    const std::string& m = o_metrics_listen;
+    std::cout << "metrics on " << m.substr(0, m.rfind(':')) << ":"
+              << (*server)->metrics_port() << std::endl;
+  }
 
   int signal_number = 0;
   sigwait(&signals, &signal_number);

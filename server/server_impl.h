@@ -22,6 +22,7 @@
 #include "nfdt/v1/nfdt.grpc.pb.h"
 #include "server/executor.h"
 #include "server/inference_worker.h"
+#include "server/metrics.h"
 #include "server/service.h"
 
 namespace nfdt::service {
@@ -95,6 +96,9 @@ class RetargetServer::Impl final : public v1::Retargeting::CallbackService {
   // Targets resident in the engine that this server registered.
   int RegisteredTargets();
 
+  // lifecycle.cc: the metrics page, counters and the gauges read now.
+  std::string RenderMetrics();
+
   void Log(const std::string& line) const {
     if (options_.log) options_.log(line);
   }
@@ -106,6 +110,8 @@ class RetargetServer::Impl final : public v1::Retargeting::CallbackService {
   // them from the options).
   std::unique_ptr<BoundedExecutor> heavy_, decode_;
   std::unique_ptr<grpc::Server> server_;
+  Metrics metrics_;
+  std::unique_ptr<MetricsEndpoint> metrics_endpoint_;
   int port_ = 0;
   std::atomic<bool> ready_{false};
   std::atomic<bool> draining_{false};

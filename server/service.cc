@@ -118,6 +118,10 @@ absl::StatusOr<std::unique_ptr<RetargetServer>> RetargetServer::Start(
 }
 
 int RetargetServer::port() const { return impl_->port_; }
+int RetargetServer::metrics_port() const {
+  return impl_->metrics_endpoint_ != nullptr ? impl_->metrics_endpoint_->port()
+                                             : 0;
+}
 bool RetargetServer::serving() const { return impl_->ready_.load(); }
 
 absl::Status RetargetServer::WaitUntilServing() {

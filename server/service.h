@@ -66,6 +66,11 @@ struct ServerOptions {
   int decode_threads = 2;
   int decode_queue = 64;
 
+  // host:port of a Prometheus text endpoint (GET /metrics, HTTP; IPv4 or
+  // localhost, port 0: a free one, see RetargetServer::metrics_port());
+  // "": none. It shows counts and timings only, no names or ids.
+  std::string metrics_listen;
+
   // One line per finished stream and lifecycle events; null: silent.
   std::function<void(const std::string&)> log;
 
@@ -82,6 +87,8 @@ class RetargetServer {
   ~RetargetServer();
 
   int port() const;
+  // The metrics endpoint's port; 0 without ServerOptions::metrics_listen.
+  int metrics_port() const;
   // True once the warm-up frame has run.
   bool serving() const;
   // Blocks until warm-up finished; returns its status.

@@ -74,6 +74,7 @@ void RetargetReactor::OnWriteDone(bool ok) {
   }
   if (finish_called_) return;
   if (current_write_.has_frame()) {
+    impl_->metrics_.CountFrames("Retarget", 1);
     --window_;
     ++frames_done_;
     last_written_ = current_write_.frame().index();
@@ -160,6 +161,11 @@ void RetargetReactor::OnResult(int64_t index,
   std::lock_guard<std::mutex> lock(mu_);
   --unanswered_;
   last_progress_ = Clock::now();
+  if (!read_at_.empty()) {  // frames are answered in the order read
+    impl_->metrics_.ObserveFrameLatency(
+        Seconds(last_progress_ - read_at_.front()));
+    read_at_.pop_front();
+  }
   if (finish_called_) return;
   const std::string what = absl::StrCat("frame ", index);
   absl::Status s = Guarded(what, [&]() -> absl::Status {
@@ -358,6 +364,7 @@ absl::Status RetargetReactor::HandleFrame(v1::Frame* frame) {
     return ExecutorFull(*impl_->decode_);
   }
   last_index_ = index;
+  read_at_.push_back(Clock::now());
   decoding_ = true;
   ++window_;
   ++unanswered_;
@@ -434,6 +441,8 @@ void RetargetReactor::FinishWith(const absl::Status& status) {
   outcome_ = status;
   finished_at_ = Clock::now();
   cancelled_->store(true);
+  impl_->metrics_.CountRequest("Retarget", status.code(),
+                               Seconds(finished_at_ - started_at_));
   if (counted_) {
     std::lock_guard<std::mutex> lock(impl_->streams_mu_);
     --impl_->active_streams_;

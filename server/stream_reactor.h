@@ -86,6 +86,7 @@ class RetargetReactor final
   v1::RetargetRequest request_;
   v1::RetargetResponse current_write_;
   std::deque<v1::RetargetResponse> writes_;
+  std::deque<Clock::time_point> read_at_;  // of frames not yet answered
   bool reading_ = false, writing_ = false, decoding_ = false;
   bool end_received_ = false, half_closed_ = false;
   bool summary_queued_ = false, finish_called_ = false, cancel_sent_ = false;

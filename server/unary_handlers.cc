@@ -38,6 +38,7 @@ constexpr size_t kShapesPerEngineCall = 8;
 grpc::ServerUnaryReactor* RetargetServer::Impl::GetInfo(
     grpc::CallbackServerContext* context, const v1::GetInfoRequest* request,
     v1::GetInfoResponse* response) {
+  const Clock::time_point start = Clock::now();
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   absl::Status s = Guarded("GetInfo", [&]() -> absl::Status {
     NFDT_RETURN_IF_ERROR(Admit(context));
@@ -64,6 +65,7 @@ grpc::ServerUnaryReactor* RetargetServer::Impl::GetInfo(
     }
     return absl::OkStatus();
   });
+  metrics_.CountRequest("GetInfo", s.code(), Seconds(Clock::now() - start));
   reactor->Finish(ToGrpcStatus(s));
   return reactor;
 }
@@ -72,19 +74,25 @@ grpc::ServerUnaryReactor* RetargetServer::Impl::RegisterTarget(
     grpc::CallbackServerContext* context,
     const v1::RegisterTargetRequest* request,
     v1::RegisterTargetResponse* response) {
+  const Clock::time_point start = Clock::now();
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  auto finish = [this, reactor, start](const absl::Status& s) {
+    metrics_.CountRequest("RegisterTarget", s.code(),
+                          Seconds(Clock::now() - start));
+    reactor->Finish(ToGrpcStatus(s));
+  };
   absl::Status admitted = Guarded("RegisterTarget", [&]() -> absl::Status {
     NFDT_RETURN_IF_ERROR(Admit(context));
     return CheckSize(request->ByteSizeLong(), options_.max_message_bytes,
                      "RegisterTarget request");
   });
   if (!admitted.ok()) {
-    reactor->Finish(ToGrpcStatus(admitted));
+    finish(admitted);
     return reactor;
   }
   // The reactor, context and messages live until Finish: the task owns
   // the call from here on.
-  auto task = [this, context, request, response, reactor] {
+  auto task = [this, context, request, response, finish] {
     absl::Status s = Guarded("RegisterTarget", [&]() -> absl::Status {
       NFDT_RETURN_IF_ERROR(CancelledOrExpired(context));
       NFDT_ASSIGN_OR_RETURN(
@@ -102,10 +110,9 @@ grpc::ServerUnaryReactor* RetargetServer::Impl::RegisterTarget(
       if (report.ok()) response->set_registration(*report);
       return absl::OkStatus();
     });
-    reactor->Finish(ToGrpcStatus(s));
+    finish(s);
   };
-  if (!heavy_->TrySubmit(task))
-    reactor->Finish(ToGrpcStatus(ExecutorFull(*heavy_)));
+  if (!heavy_->TrySubmit(task)) finish(ExecutorFull(*heavy_));
   return reactor;
 }
 
@@ -117,11 +124,13 @@ namespace {
 class ShapeWriter final
     : public grpc::ServerWriteReactor<v1::TransferBlendshapesResponse> {
  public:
+  explicit ShapeWriter(Metrics* metrics)
+      : metrics_(metrics), start_(Clock::now()) {}
   void Deliver(
       absl::StatusOr<std::vector<v1::TransferBlendshapesResponse>> shapes) {
     std::lock_guard<std::mutex> lock(mu_);
     if (!shapes.ok()) {
-      Finish(ToGrpcStatus(shapes.status()));
+      End(shapes.status());
       return;
     }
     shapes_ = *std::move(shapes);
@@ -130,9 +139,10 @@ class ShapeWriter final
   void OnWriteDone(bool ok) override {
     std::lock_guard<std::mutex> lock(mu_);
     if (!ok) {
-      Finish(grpc::Status(grpc::StatusCode::CANCELLED, "client went away"));
+      End(absl::CancelledError("client went away"));
       return;
     }
+    metrics_->CountFrames("TransferBlendshapes", 1);
     Next();
   }
   void OnDone() override { delete this; }
@@ -140,11 +150,18 @@ class ShapeWriter final
  private:
   void Next() {
     if (next_ >= shapes_.size()) {
-      Finish(grpc::Status::OK);
+      End(absl::OkStatus());
       return;
     }
     StartWrite(&shapes_[next_++]);
   }
+  void End(const absl::Status& status) {
+    metrics_->CountRequest("TransferBlendshapes", status.code(),
+                           Seconds(Clock::now() - start_));
+    Finish(ToGrpcStatus(status));
+  }
+  Metrics* const metrics_;
+  const Clock::time_point start_;
   std::mutex mu_;
   std::vector<v1::TransferBlendshapesResponse> shapes_;
   size_t next_ = 0;
@@ -156,7 +173,7 @@ grpc::ServerWriteReactor<v1::TransferBlendshapesResponse>*
 RetargetServer::Impl::TransferBlendshapes(
     grpc::CallbackServerContext* context,
     const v1::TransferBlendshapesRequest* request) {
-  auto* writer = new ShapeWriter();
+  auto* writer = new ShapeWriter(&metrics_);
   absl::Status admitted = Guarded("TransferBlendshapes", [&]() -> absl::Status {
     NFDT_RETURN_IF_ERROR(Admit(context));
     return CheckSize(request->ByteSizeLong(), options_.max_message_bytes,

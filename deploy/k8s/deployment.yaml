@@ -60,9 +60,15 @@ spec:
               value: "1"
             - name: NFDT_DRAIN_SECONDS
               value: "60"
+            # Prometheus text endpoint (counts and timings, no ids).
+            - name: NFDT_METRICS_LISTEN
+              value: "0.0.0.0:9090"
           ports:
             - name: grpc
               containerPort: 50051
+              protocol: TCP
+            - name: metrics
+              containerPort: 9090
               protocol: TCP
           # Model load and warm-up: up to 5 minutes before liveness applies.
           startupProbe:

@@ -20,3 +20,13 @@ spec:
       ports:
         - port: 50051
           protocol: TCP
+    # Prometheus (--metrics-listen, port "metrics"): pods labelled
+    # nfdt.io/scraper: "true"; a scraper in another namespace needs a
+    # namespaceSelector here too.
+    - from:
+        - podSelector:
+            matchLabels:
+              nfdt.io/scraper: "true"
+      ports:
+        - port: 9090
+          protocol: TCP

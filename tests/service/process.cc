@@ -157,6 +157,12 @@ void ServerProcess::Kill(int signal) {
   if (running_) process_.Signal(signal);
 }
 
+int ServerProcess::MetricsPort() const {
+  const std::string out = ReadFileToString(stdout_path_).value_or("");
+  const size_t at = out.find("metrics on 127.0.0.1:");
+  return at == std::string::npos ? 0 : std::atoi(out.c_str() + at + 21);
+}
+
 long long ServerProcess::ResidentBytes() const {
   // procfs files report no size: read them as a stream.
   std::ifstream in(absl::StrCat("/proc/", process_.pid(), "/status"));

@@ -64,6 +64,8 @@ class ServerProcess {
   // Polls grpc.health.v1 through nfdt-client until SERVING.
   absl::Status WaitServing(const std::vector<std::string>& client_flags = {});
   std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
+  // The port of --metrics-listen 127.0.0.1:0, from its stdout; 0: none.
+  int MetricsPort() const;
   int port() const { return port_; }
   void Kill(int signal);
   int Wait() { return process_.Wait(); }

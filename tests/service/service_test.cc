@@ -2,8 +2,11 @@
 // 127.0.0.1, a real (small) model file, the real client library and CLI.
 #include "server/service.h"
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <signal.h>
 #include <sys/resource.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -1322,6 +1325,102 @@ TEST_F(LargeTargetTest, LightCallsAnswerWhileLargeRegistrationsRun) {
   EXPECT_LT(worst_health, 1000);
   EXPECT_LT(worst_info, 1000);
   EXPECT_LT(worst_frame, 1000);
+}
+
+// GET `path` from 127.0.0.1:`port` over a plain socket: the whole reply.
+std::string HttpGet(int port, const std::string& path) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return "";
+  sockaddr_in address = {};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(static_cast<uint16_t>(port));
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  std::string reply;
+  if (connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) ==
+      0) {
+    const std::string request =
+        absl::StrCat("GET ", path, " HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n");
+    if (write(fd, request.data(), request.size()) ==
+        static_cast<ssize_t>(request.size())) {
+      char buffer[4096];
+      for (ssize_t n; (n = read(fd, buffer, sizeof(buffer))) > 0;) {
+        reply.append(buffer, n);
+      }
+    }
+  }
+  close(fd);
+  return reply;
+}
+
+// The value of the series `series` (name and labels) on a metrics page; -1
+// when it is absent.
+double Sample(const std::string& page, const std::string& series) {
+  const std::string key = "\n" + series + " ";
+  const size_t at = page.find(key);
+  if (at == std::string::npos) return -1;
+  return std::atof(page.c_str() + at + key.size());
+}
+
+TEST_F(ServiceTest, MetricsEndpointCountsCallsFramesAndStreams) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_, {"--metrics-listen", "127.0.0.1:0"}));
+  ASSERT_OK(server.WaitServing());
+  const int port = server.MetricsPort();
+  ASSERT_GT(port, 0);
+  const std::string before = HttpGet(port, "/metrics");
+  ASSERT_THAT(before, HasSubstr("200 OK"));
+  EXPECT_THAT(before, HasSubstr("text/plain; version=0.0.4"));
+  EXPECT_EQ(Sample(before, "nfdt_streams_open"), 0);
+  EXPECT_EQ(Sample(before, "nfdt_frames_total{method=\"Retarget\"}"), -1);
+  EXPECT_GT(Sample(before, "process_resident_memory_bytes"), 1e6);
+  EXPECT_EQ(Sample(before, "nfdt_executor_queued{executor=\"registration\"}"),
+            0);
+
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  ASSERT_OK_AND_ASSIGN(std::string frame,
+                       EncodePositionsDraco(world_->frames[4]));
+  RawStream stream(server.address());
+  stream.Start(neutral);
+  v1::RetargetResponse response;
+  ASSERT_TRUE(stream.stream().Read(&response));
+  for (int f = 0; f < 5; ++f) {
+    ASSERT_TRUE(stream.Frame(f, frame));
+    ASSERT_TRUE(stream.stream().Read(&response));
+    ASSERT_TRUE(response.has_frame());
+  }
+  std::string during;
+  for (int i = 0; i < 100; ++i) {  // the fifth write's completion may lag
+    during = HttpGet(port, "/metrics");
+    if (Sample(during, "nfdt_frames_total{method=\"Retarget\"}") == 5) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(Sample(during, "nfdt_streams_open"), 1);
+  EXPECT_EQ(Sample(during, "nfdt_frames_total{method=\"Retarget\"}"), 5);
+  EXPECT_EQ(Sample(during, "nfdt_frame_latency_seconds_count"), 5);
+  EXPECT_EQ(Sample(during, "nfdt_registered_targets"), 2);
+  stream.End();
+  ASSERT_TRUE(stream.Finish().ok());
+
+  auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+      server.address(), grpc::InsecureChannelCredentials()));
+  Info(*stub);
+  std::string after;
+  for (int i = 0; i < 100; ++i) {
+    after = HttpGet(port, "/metrics");
+    if (Sample(after, "nfdt_streams_open") == 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(Sample(after, "nfdt_streams_open"), 0);
+  EXPECT_EQ(
+      Sample(after, "nfdt_requests_total{method=\"Retarget\",code=\"OK\"}"), 1);
+  EXPECT_GE(
+      Sample(after, "nfdt_requests_total{method=\"GetInfo\",code=\"OK\"}"), 1);
+  EXPECT_EQ(Sample(after,
+                   "nfdt_request_duration_seconds_count{method="
+                   "\"Retarget\"}"),
+            1);
+  EXPECT_THAT(HttpGet(port, "/other"), HasSubstr("404"));
 }
 
 }  // namespace
