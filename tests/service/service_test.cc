@@ -1168,8 +1168,24 @@ TEST_F(LargeTargetTest,
   EXPECT_EQ(status.error_code(), grpc::DEADLINE_EXCEEDED)
       << status.error_message();
   EXPECT_THAT(status.error_message(), HasSubstr("read no response"));
+
+  // SIGTERM while another client stalls the same way: the process still
+  // exits within --drain-seconds (1) plus the documented 5 s.
+  RawStream stalled(server.address());
+  std::thread stalled_writer([&] {
+    if (!stalled.StartWithId(id)) return;
+    for (int f = 0; f < 2000 && stalled.Frame(f, frame); ++f) {
+    }
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const auto signalled = std::chrono::steady_clock::now();
   server.Kill(SIGTERM);
   EXPECT_TRUE(WaitForExit(server, 1 + 5 + 2)) << server.Log();
+  std::printf("SIGTERM with a stalled stream open: exited after %.1f s\n",
+              SecondsSince(signalled));
+  EXPECT_EQ(server.Wait(), 0);
+  stalled.context().TryCancel();
+  stalled_writer.join();
 }
 
 // Milliseconds since `t`.
