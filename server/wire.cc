@@ -54,7 +54,11 @@ absl::StatusOr<Mesh> DecodeNeutral(const std::string& draco, int max_vertices,
   }
   absl::StatusOr<Mesh> mesh = DecodeMeshDraco(draco);
   if (!mesh.ok()) {
-    return absl::InvalidArgumentError(
+    // A count over core/io's read limits stays RESOURCE_EXHAUSTED.
+    return absl::Status(
+        mesh.status().code() == absl::StatusCode::kResourceExhausted
+            ? absl::StatusCode::kResourceExhausted
+            : absl::StatusCode::kInvalidArgument,
         absl::StrCat(field, ": corrupt Draco mesh: ", mesh.status().message()));
   }
   if (mesh->num_vertices() > max_vertices) {

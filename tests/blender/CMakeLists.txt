@@ -20,7 +20,10 @@ function(nfdt_blender_test name)
   add_test(NAME ${name} COMMAND ${blender_run} ${ARGN})
   set_tests_properties(${name} PROPERTIES
     LABELS blender TIMEOUT 600
-    ENVIRONMENT "BLENDER_USER_CONFIG=${home}/config;BLENDER_USER_SCRIPTS=${home}/scripts;NFDT_TOKEN="
+    ENVIRONMENT "BLENDER_USER_CONFIG=${home}/config;BLENDER_USER_SCRIPTS=${home}/scripts"
+    # No token from the developer's environment; unset, not empty (an empty
+    # NFDT_TOKEN makes nfdt-server refuse to start).
+    ENVIRONMENT_MODIFICATION "NFDT_TOKEN=unset:"
     FAIL_REGULAR_EXPRESSION "Traceback|AssertionError")
 endfunction()
 

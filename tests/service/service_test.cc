@@ -751,9 +751,10 @@ std::string HugePointCountFrame(const Positions& t) {
   return *bytes;
 }
 
-// Whether core/io's DecodePositionsDraco refuses `bytes` (INVALID_ARGUMENT)
-// before allocating for its header's count: decoded in a child process
-// allowed 1 GiB more address space than it has.
+// Whether core/io's DecodePositionsDraco refuses `bytes` with an error
+// status (whatever its code: the server calls any frame it cannot decode
+// INVALID_ARGUMENT) instead of allocating for its header's count: decoded in
+// a child process allowed 1 GiB more address space than it has.
 bool CoreIoRefusesUpFront(const std::string& bytes, int vertices) {
   std::ifstream in("/proc/self/status");  // procfs: no size, read a stream
   std::string line;
@@ -771,9 +772,7 @@ bool CoreIoRefusesUpFront(const std::string& bytes, int vertices) {
     alarm(20);
     try {
       absl::StatusOr<Positions> p = DecodePositionsDraco(bytes, vertices);
-      _exit(!p.ok() && p.status().code() == absl::StatusCode::kInvalidArgument
-                ? 0
-                : 1);
+      _exit(p.ok() ? 1 : 0);
     } catch (...) {
       _exit(2);
     }
@@ -805,7 +804,8 @@ TEST_F(ServiceTest, HugeDracoPointCountEndsTheCallAndFreesItsSlot) {
   ASSERT_FALSE(huge.empty()) << "Draco's sequential header changed";
   // Where core/io bounds the count before allocating, the frame is simply
   // invalid; where it does not yet, the server (capped at 4 GiB of address
-  // space here) runs out of memory decoding it and must still answer.
+  // space here, like the probe) runs out of memory decoding it and must
+  // still answer.
   const bool bounded = CoreIoRefusesUpFront(huge, static_cast<int>(t.rows()));
   const grpc::StatusCode expected =
       bounded ? grpc::INVALID_ARGUMENT : grpc::RESOURCE_EXHAUSTED;
