@@ -1,12 +1,22 @@
 // Integration tests of nfdt-server and nfdt-client: the real processes on
 // 127.0.0.1, a real (small) model file, the real client library and CLI.
+#include "server/service.h"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <signal.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <thread>
 
@@ -20,6 +30,7 @@
 #include "draco/compression/encode.h"
 #include "draco/point_cloud/point_cloud.h"
 #include "gmock/gmock.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "nfdt/v1/nfdt.grpc.pb.h"
@@ -247,14 +258,31 @@ class RawStream {
     r.mutable_frame()->set_positions_draco(bytes);
     return stream_->Write(r);
   }
-  // Reads until the end; returns the final status and frames answered.
-  grpc::Status Finish(int* answered = nullptr) {
+  bool End() {
+    v1::RetargetRequest r;
+    r.mutable_end();
+    return stream_->Write(r);
+  }
+  // Reads until the end; returns the final status and frames answered (and
+  // their results, when `frames` is given).
+  grpc::Status Finish(int* answered = nullptr,
+                      std::vector<v1::FrameResult>* frames = nullptr) {
     stream_->WritesDone();
     v1::RetargetResponse response;
     int n = 0;
-    while (stream_->Read(&response)) n += response.has_frame();
+    while (stream_->Read(&response)) {
+      n += response.has_frame();
+      if (frames != nullptr && response.has_frame()) {
+        frames->push_back(response.frame());
+      }
+    }
     if (answered) *answered = n;
     return stream_->Finish();
+  }
+  grpc::ClientContext& context() { return context_; }
+  grpc::ClientReaderWriter<v1::RetargetRequest, v1::RetargetResponse>&
+  stream() {
+    return *stream_;
   }
 
  private:
@@ -338,7 +366,7 @@ TEST_F(ServiceTest, EveryBadInputGetsItsStatusWhileAnotherStreamStreams) {
          s.Frame(2, good_frame);
          s.Frame(3, "not a draco buffer at all");
        }},
-      {"wrong vertex count", grpc::INVALID_ARGUMENT, "frame 4: 10 vertices",
+      {"wrong vertex count", grpc::INVALID_ARGUMENT, "frame 4: .*10 vertices",
        [&](RawStream& s) {
          s.Start(neutral);
          s.Frame(4, short_frame);
@@ -364,6 +392,31 @@ TEST_F(ServiceTest, EveryBadInputGetsItsStatusWhileAnotherStreamStreams) {
       {"frame before start", grpc::FAILED_PRECONDITION,
        "before the start message",
        [&](RawStream& s) { s.Frame(0, good_frame); }},
+      {"second start", grpc::FAILED_PRECONDITION, "a second start message",
+       [&](RawStream& s) {
+         s.Start(neutral);
+         s.Frame(1, good_frame);
+         s.Start(neutral);
+       }},
+      {"frame after end", grpc::FAILED_PRECONDITION,
+       "frame 2 after the end message",
+       [&](RawStream& s) {
+         s.Start(neutral);
+         s.Frame(1, good_frame);
+         s.End();
+         s.Frame(2, good_frame);
+       }},
+      {"start after end", grpc::FAILED_PRECONDITION,
+       "start message after the end message",
+       [&](RawStream& s) {
+         s.Start(neutral);
+         s.End();
+         s.Start(neutral);
+       }},
+      {"end before start", grpc::FAILED_PRECONDITION,
+       "end message before the start message", [&](RawStream& s) { s.End(); }},
+      {"huge unknown id", grpc::NOT_FOUND, "bytes\\) is not registered",
+       [&](RawStream& s) { s.StartWithId(std::string(100000, 'a')); }},
   };
   for (const Case& c : cases) {
     RawStream stream(server.address());
@@ -373,6 +426,23 @@ TEST_F(ServiceTest, EveryBadInputGetsItsStatusWhileAnotherStreamStreams) {
         << c.name << ": " << status.error_message();
     EXPECT_THAT(status.error_message(), ::testing::ContainsRegex(c.message))
         << c.name;
+    // Echoed names are cut short: the status fits gRPC's metadata limit.
+    EXPECT_LT(status.error_message().size(), 1024u) << c.name;
+  }
+  {  // RegisterTarget checks the size before decoding anything.
+    auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+        server.address(), grpc::InsecureChannelCredentials()));
+    for (const std::string& bytes :
+         {std::string(300 * 1024, 'x'), neutral + std::string(300 * 1024, 0)}) {
+      grpc::ClientContext context;
+      v1::RegisterTargetRequest request;
+      request.set_neutral_draco(bytes);
+      v1::RegisterTargetResponse response;
+      grpc::Status status = stub->RegisterTarget(&context, request, &response);
+      EXPECT_EQ(status.error_code(), grpc::RESOURCE_EXHAUSTED)
+          << status.error_message();
+      EXPECT_THAT(status.error_message(), HasSubstr("over the limit"));
+    }
   }
   {  // No first message: the idle limit ends it.
     grpc::ClientContext context;
@@ -665,6 +735,708 @@ TEST_F(ServiceTest, TransfersTheTemplateRig) {
   grpc::Status status = stub->RegisterTarget(&context, request, &response);
   EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT);
   EXPECT_THAT(status.error_message(), HasSubstr("target_units"));
+}
+
+// A lossless frame of `t` whose Draco header claims 2^31-1 points (the
+// point count follows the 11-byte header of a sequential point cloud); ""
+// when the encoder's layout is not the one expected.
+std::string HugePointCountFrame(const Positions& t) {
+  absl::StatusOr<std::string> bytes = EncodePositionsDraco(t, {0, 5});
+  if (!bytes.ok() || bytes->size() < 15) return "";
+  int32_t count = 0;
+  std::memcpy(&count, bytes->data() + 11, 4);
+  if (count != t.rows()) return "";
+  const int32_t huge = std::numeric_limits<int32_t>::max();
+  std::memcpy(&(*bytes)[11], &huge, 4);
+  return *bytes;
+}
+
+// Whether core/io's DecodePositionsDraco refuses `bytes` with an error
+// status (whatever its code: the server calls any frame it cannot decode
+// INVALID_ARGUMENT) instead of allocating for its header's count: decoded in
+// a child process allowed 1 GiB more address space than it has.
+bool CoreIoRefusesUpFront(const std::string& bytes, int vertices) {
+  std::ifstream in("/proc/self/status");  // procfs: no size, read a stream
+  std::string line;
+  long long size = -1;
+  while (std::getline(in, line)) {
+    if (line.rfind("VmSize:", 0) == 0)
+      size = std::atoll(line.c_str() + 7) * 1024;
+  }
+  if (size < 0) return false;
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const rlimit limit = {static_cast<rlim_t>(size + (1LL << 30)),
+                          static_cast<rlim_t>(size + (1LL << 30))};
+    setrlimit(RLIMIT_AS, &limit);
+    alarm(20);
+    try {
+      absl::StatusOr<Positions> p = DecodePositionsDraco(bytes, vertices);
+      _exit(p.ok() ? 1 : 0);
+    } catch (...) {
+      _exit(2);
+    }
+  }
+  int wstatus = 0;
+  waitpid(pid, &wstatus, 0);
+  return WIFEXITED(wstatus) && WEXITSTATUS(wstatus) == 0;
+}
+
+// Polls (up to `seconds`) until the server process has exited.
+bool WaitForExit(ServerProcess& server, double seconds) {
+  const auto deadline = std::chrono::steady_clock::now() +
+                        std::chrono::milliseconds(int(seconds * 1000));
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (server.Exited()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return server.Exited();
+}
+
+double SecondsSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t)
+      .count();
+}
+
+TEST_F(ServiceTest, HugeDracoPointCountEndsTheCallAndFreesItsSlot) {
+  const Positions& t = world_->template_rig.neutral.positions;
+  const std::string huge = HugePointCountFrame(t);
+  ASSERT_FALSE(huge.empty()) << "Draco's sequential header changed";
+  // Where core/io bounds the count before allocating, the frame is simply
+  // invalid; where it does not yet, the server (capped at 4 GiB of address
+  // space here, like the probe) runs out of memory decoding it and must
+  // still answer.
+  const bool bounded = CoreIoRefusesUpFront(huge, static_cast<int>(t.rows()));
+  const grpc::StatusCode expected =
+      bounded ? grpc::INVALID_ARGUMENT : grpc::RESOURCE_EXHAUSTED;
+  std::cout << (bounded ? "core/io refuses the header: INVALID_ARGUMENT\n"
+                        : "core/io allocates for the header's count: the "
+                          "capped server answers RESOURCE_EXHAUSTED\n");
+  ServerProcess server;
+  server.set_address_space_limit(4LL << 30);
+  ASSERT_OK(server.Start(Model(), *dir_,
+                         {"--max-streams", "1", "--drain-seconds", "1"}));
+  ASSERT_OK(server.WaitServing());
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  ASSERT_OK_AND_ASSIGN(std::string good_frame, EncodePositionsDraco(t));
+  // One stream slot: each round needs the slot the last one held.
+  for (int round = 0; round < 3; ++round) {
+    RawStream stream(server.address());
+    stream.Start(neutral);
+    stream.Frame(1, good_frame);
+    stream.Frame(2, huge);
+    const auto start = std::chrono::steady_clock::now();
+    const grpc::Status status = stream.Finish();
+    EXPECT_EQ(status.error_code(), expected) << status.error_message();
+    EXPECT_THAT(status.error_message(), HasSubstr("frame 2"));
+    EXPECT_LT(SecondsSince(start), 15.0);
+  }
+  {
+    RawStream stream(server.address());
+    stream.Start(neutral);
+    stream.Frame(0, good_frame);
+    stream.End();
+    int answered = 0;
+    const grpc::Status status = stream.Finish(&answered);
+    EXPECT_TRUE(status.ok()) << status.error_message();
+    EXPECT_EQ(answered, 1);
+  }
+  {  // The same bytes as a rig shape.
+    auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+        server.address(), grpc::InsecureChannelCredentials()));
+    grpc::ClientContext context;
+    v1::TransferBlendshapesRequest request;
+    request.set_neutral_draco(neutral);
+    v1::TemplateShape* shape = request.add_shapes();
+    shape->set_name("huge");
+    shape->set_positions_draco(huge);
+    auto reader = stub->TransferBlendshapes(&context, request);
+    v1::TransferBlendshapesResponse response;
+    while (reader->Read(&response)) {
+    }
+    const grpc::Status status = reader->Finish();
+    EXPECT_EQ(status.error_code(), expected) << status.error_message();
+    EXPECT_THAT(status.error_message(), HasSubstr("shapes[0]"));
+  }
+  server.Kill(SIGTERM);
+  EXPECT_TRUE(WaitForExit(server, 1 + 5 + 2)) << server.Log();
+  EXPECT_EQ(server.Wait(), 0);
+}
+
+// The float32 values of an answer.
+std::vector<float> Floats(const v1::Displacements& d) {
+  std::vector<float> out(d.data().size() / 4);
+  std::memcpy(out.data(), d.data().data(), out.size() * 4);
+  return out;
+}
+
+TEST_F(ServiceTest, RefusesCoordinatesOutOfRangeAndNeverAnswersNonFinite) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_));
+  ASSERT_OK(server.WaitServing());
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  const Positions& t = world_->template_rig.neutral.positions;
+  ASSERT_OK_AND_ASSIGN(std::string good_frame, EncodePositionsDraco(t));
+  for (const double value : {1e30, -2e5}) {
+    Positions far = t;
+    far(7, 1) = value;
+    ASSERT_OK_AND_ASSIGN(std::string bytes, EncodePositionsDraco(far, {0, 5}));
+    RawStream stream(server.address());
+    stream.Start(neutral);
+    stream.Frame(1, good_frame);
+    stream.Frame(2, bytes);
+    const grpc::Status status = stream.Finish();
+    EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT) << value;
+    EXPECT_THAT(status.error_message(),
+                HasSubstr("frame 2: vertex 7 coordinate y"));
+  }
+  {  // A target neutral out of range.
+    Mesh far = world_->target_neutral;
+    far.positions(3, 0) = 1e30;
+    ASSERT_OK_AND_ASSIGN(std::string bytes, EncodeMeshDraco(far, {0, 5}));
+    auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+        server.address(), grpc::InsecureChannelCredentials()));
+    grpc::ClientContext context;
+    v1::RegisterTargetRequest request;
+    request.set_neutral_draco(bytes);
+    v1::RegisterTargetResponse response;
+    const grpc::Status status =
+        stub->RegisterTarget(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT);
+    EXPECT_THAT(status.error_message(),
+                HasSubstr("neutral_draco: vertex 3 coordinate x"));
+  }
+  // Inside the range but far from any face: an answer, if there is one, is
+  // finite and within the displacement bound; otherwise an error naming
+  // the frame, never OK with garbage.
+  for (const double value : {9e4, -5e4, 3e3}) {
+    Positions far = t;
+    far(7, 1) = value;
+    ASSERT_OK_AND_ASSIGN(std::string bytes, EncodePositionsDraco(far, {0, 5}));
+    RawStream stream(server.address());
+    stream.Start(neutral);
+    stream.Frame(3, bytes);
+    stream.End();
+    std::vector<v1::FrameResult> frames;
+    const grpc::Status status = stream.Finish(nullptr, &frames);
+    if (status.ok()) {
+      ASSERT_EQ(frames.size(), 1u);
+      for (float f : Floats(frames[0].displacements())) {
+        ASSERT_TRUE(std::isfinite(f) && std::abs(f) <= 1e5) << value;
+      }
+    } else {
+      EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT);
+      EXPECT_THAT(status.error_message(), HasSubstr("frame 3: vertex"));
+    }
+    std::cout << "coordinate " << value << ": "
+              << (status.ok() ? "finite answer" : status.error_message())
+              << "\n";
+  }
+}
+
+TEST_F(ServiceTest, BlankTokenRefusesToStartAndExposedListenersWarn) {
+  const std::string blank = *dir_ + "/blank_token";
+  const std::string empty = *dir_ + "/empty_token";
+  ASSERT_OK(WriteFileAtomically(blank, "  \n\t\n"));
+  ASSERT_OK(WriteFileAtomically(empty, ""));
+  const std::vector<std::string> base = {ServerBinary(), "--model", Model(),
+                                         "--listen", "127.0.0.1:0"};
+  for (const std::string& file : {blank, empty}) {
+    std::vector<std::string> argv = base;
+    argv.insert(argv.end(), {"--token-file", file});
+    std::string err;
+    EXPECT_EQ(RunProcess(argv, nullptr, &err, {{"NFDT_TOKEN", ""}}), 1);
+    EXPECT_THAT(err, HasSubstr("is empty or blank"));
+  }
+  std::string err;
+  EXPECT_EQ(RunProcess(base, nullptr, &err, {{"NFDT_TOKEN", " \t "}}), 1);
+  EXPECT_THAT(err, HasSubstr("NFDT_TOKEN is empty or blank"));
+
+  service::ServerOptions o;
+  o.listen = "0.0.0.0:50051";
+  o.allow_insecure_remote = true;
+  EXPECT_THAT(service::SecurityWarning(o),
+              HasSubstr("without TLS and without a token"));
+  o.token = "t";
+  EXPECT_THAT(service::SecurityWarning(o), HasSubstr("plaintext"));
+  o.listen = "127.0.0.1:50051";
+  EXPECT_EQ(service::SecurityWarning(o), "");
+}
+
+TEST_F(ServiceTest, GetInfoCountsTargetsAndStreamsAndHealthWaits) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_, {"--max-streams", "1"}));
+  // health --wait polls until the warm-up is done.
+  std::string out;
+  EXPECT_EQ(
+      Client({"health", "--server", server.address(), "--wait", "60"}, &out),
+      0);
+  EXPECT_EQ(out, "SERVING\n");
+  auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+      server.address(), grpc::InsecureChannelCredentials()));
+  auto info = [&] {
+    grpc::ClientContext context;
+    v1::GetInfoRequest request;
+    v1::GetInfoResponse response;
+    EXPECT_TRUE(stub->GetInfo(&context, request, &response).ok());
+    return response;
+  };
+  EXPECT_EQ(info().registered_targets(), 1);  // the warm-up's template
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  for (int i = 0; i < 2; ++i) {
+    grpc::ClientContext context;
+    v1::RegisterTargetRequest request;
+    request.set_neutral_draco(neutral);
+    v1::RegisterTargetResponse response;
+    ASSERT_TRUE(stub->RegisterTarget(&context, request, &response).ok());
+    EXPECT_EQ(response.already_registered(), i == 1);
+  }
+  EXPECT_EQ(info().registered_targets(), 2);
+  {  // The one stream slot taken: another stream is UNAVAILABLE.
+    RawStream first(server.address());
+    first.Start(neutral);
+    for (int i = 0; i < 100 && info().active_streams() == 0; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    EXPECT_EQ(info().active_streams(), 1);
+    RawStream second(server.address());
+    second.Start(neutral);
+    const grpc::Status status = second.Finish();
+    EXPECT_EQ(status.error_code(), grpc::UNAVAILABLE);
+    EXPECT_THAT(status.error_message(), HasSubstr("stream limit"));
+    first.context().TryCancel();  // the server logs CANCELLED
+    EXPECT_EQ(first.Finish().error_code(), grpc::CANCELLED);
+  }
+  for (int i = 0;
+       i < 100 && server.Log().find("outcome=CANCELLED") == std::string::npos;
+       ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_THAT(server.Log(), HasSubstr("outcome=CANCELLED"));
+  EXPECT_EQ(info().active_streams(), 0);
+  // Nothing listening: --wait gives up after its seconds (exit 3).
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_EQ(Client({"health", "--server", "127.0.0.1:1", "--wait", "1"}), 3);
+  EXPECT_LT(SecondsSince(start), 20.0);
+}
+
+TEST_F(ServiceTest, DrainLetsOpenStreamsFinishAndRefusesNewOnes) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_, {"--drain-seconds", "20"}));
+  ASSERT_OK(server.WaitServing());
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  ASSERT_OK_AND_ASSIGN(std::string frame,
+                       EncodePositionsDraco(world_->frames[3]));
+  RawStream stream(server.address());
+  stream.Start(neutral);
+  v1::RetargetResponse response;
+  ASSERT_TRUE(stream.stream().Read(&response));  // started
+  ASSERT_TRUE(response.has_started());
+  server.Kill(SIGTERM);
+  for (int i = 0;
+       i < 250 && server.Log().find("draining 1 streams") == std::string::npos;
+       ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_THAT(server.Log(), HasSubstr("draining 1 streams"));
+  {  // New calls are refused while it drains.
+    RawStream late(server.address());
+    late.Start(neutral);
+    const grpc::Status status = late.Finish();
+    EXPECT_EQ(status.error_code(), grpc::UNAVAILABLE);
+    EXPECT_THAT(status.error_message(), HasSubstr("shutting down"));
+  }
+  for (int f = 0; f < 20; ++f) ASSERT_TRUE(stream.Frame(f, frame));
+  stream.End();
+  int answered = 0;
+  const grpc::Status status = stream.Finish(&answered);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(answered, 20);
+  EXPECT_TRUE(WaitForExit(server, 10)) << server.Log();
+  EXPECT_EQ(server.Wait(), 0);
+}
+
+// Reads GetInfo's live figures.
+v1::GetInfoResponse Info(v1::Retargeting::Stub& stub) {
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::seconds(10));
+  v1::GetInfoRequest request;
+  v1::GetInfoResponse response;
+  EXPECT_TRUE(stub.GetInfo(&context, request, &response).ok());
+  return response;
+}
+
+// A large target (40,000 vertices: 480 KB per float32 answer) on a model
+// whose induced attention is linear in the target's size.
+class LargeTargetTest : public ServiceTest {
+ protected:
+  static void SetUpTestSuite() {
+    ServiceTest::SetUpTestSuite();
+    TestModelOptions options;
+    options.attention = "induced";
+    ASSERT_OK(WriteTestModel(*world_, InducedModel(), options));
+  }
+  static std::string InducedModel() { return *dir_ + "/induced.nfdt"; }
+  static Mesh LargeTarget() { return DomeMesh(200, 1.15); }
+};
+
+// Bound on what a stream that stops reading may add to the server's
+// resident memory: its window (8 answers of 480 KB, their frames) plus
+// gRPC's flow-control buffers, with room for allocator noise. An unbounded
+// write queue grows by 480 KB per frame the client sends.
+constexpr long long kStalledStreamRssBound = 96LL << 20;
+
+TEST_F(LargeTargetTest,
+       AClientThatStopsReadingIsEndedAndTheServerStaysBounded) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(InducedModel(), *dir_,
+                         {"--stream-idle-seconds", "2", "--max-in-flight", "8",
+                          "--drain-seconds", "1"}));
+  ASSERT_OK(server.WaitServing());
+  auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+      server.address(), grpc::InsecureChannelCredentials()));
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(LargeTarget(), {0, 5}));
+  ASSERT_OK_AND_ASSIGN(std::string frame,
+                       EncodePositionsDraco(world_->frames[5]));
+  std::string id;
+  {  // Registered, and streamed by a reading client, so the baseline holds
+     // the target and the inference's working memory.
+    auto start = std::chrono::steady_clock::now();
+    RawStream stream(server.address());
+    stream.Start(neutral);
+    for (int f = 0; f < 16; ++f) stream.Frame(f, frame);
+    stream.End();
+    int answered = 0;
+    ASSERT_TRUE(stream.Finish(&answered).ok());
+    ASSERT_EQ(answered, 16);
+    std::cout << "registration + 16 frames of a 40k-vertex target: "
+              << SecondsSince(start) << " s\n";
+    grpc::ClientContext context;
+    v1::RegisterTargetRequest request;
+    request.set_neutral_draco(neutral);
+    v1::RegisterTargetResponse response;
+    ASSERT_TRUE(stub->RegisterTarget(&context, request, &response).ok());
+    id = response.target_id();
+  }
+  const long long baseline = server.ResidentBytes();
+  ASSERT_GT(baseline, 0);
+
+  RawStream stream(server.address());
+  std::atomic<int> sent{0};
+  const auto start = std::chrono::steady_clock::now();
+  std::thread writer([&] {
+    if (!stream.StartWithId(id)) return;
+    for (int f = 0; f < 2000 && stream.Frame(f, frame); ++f) ++sent;
+  });
+  long long peak = baseline;
+  bool seen_open = false, ended = false;
+  while (SecondsSince(start) < 20) {
+    peak = std::max(peak, server.ResidentBytes());
+    const int open = Info(*stub).active_streams();
+    seen_open = seen_open || open == 1;
+    if (seen_open && open == 0) {
+      ended = true;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  const double ended_after = SecondsSince(start);
+  EXPECT_TRUE(ended) << "the stalled stream kept its slot";
+  // Now read what is left: the answers the window held, then the status.
+  int answered = 0;
+  v1::RetargetResponse response;
+  while (stream.stream().Read(&response)) answered += response.has_frame();
+  writer.join();
+  const grpc::Status status = stream.stream().Finish();
+  std::printf(
+      "stalled reader: %d frames sent, slot freed after %.1f s, %d answers "
+      "read after; server RSS %.1f MiB -> peak %.1f MiB (+%.1f MiB, bound "
+      "%lld MiB); status %d %s\n",
+      sent.load(), ended_after, answered, baseline / 1048576.0,
+      peak / 1048576.0, (peak - baseline) / 1048576.0,
+      kStalledStreamRssBound >> 20, status.error_code(),
+      status.error_message().c_str());
+  // Only the window (and what gRPC had taken) was answered: reading paused.
+  EXPECT_LE(answered, 2 * 8);
+  EXPECT_LT(peak - baseline, kStalledStreamRssBound);
+  EXPECT_EQ(status.error_code(), grpc::DEADLINE_EXCEEDED)
+      << status.error_message();
+  EXPECT_THAT(status.error_message(), HasSubstr("read no response"));
+
+  // SIGTERM while another client stalls the same way: the process still
+  // exits within --drain-seconds (1) plus the documented 5 s.
+  RawStream stalled(server.address());
+  std::thread stalled_writer([&] {
+    if (!stalled.StartWithId(id)) return;
+    for (int f = 0; f < 2000 && stalled.Frame(f, frame); ++f) {
+    }
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const auto signalled = std::chrono::steady_clock::now();
+  server.Kill(SIGTERM);
+  EXPECT_TRUE(WaitForExit(server, 1 + 5 + 2)) << server.Log();
+  std::printf("SIGTERM with a stalled stream open: exited after %.1f s\n",
+              SecondsSince(signalled));
+  EXPECT_EQ(server.Wait(), 0);
+  stalled.context().TryCancel();
+  stalled_writer.join();
+}
+
+// Milliseconds since `t`.
+double MsSince(std::chrono::steady_clock::time_point t) {
+  return 1000 * SecondsSince(t);
+}
+
+TEST_F(LargeTargetTest, LightCallsAnswerWhileLargeRegistrationsRun) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(
+      InducedModel(), *dir_,
+      {"--registration-threads", "1", "--registration-queue", "5"}));
+  ASSERT_OK(server.WaitServing());
+  auto channel =
+      grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials());
+  auto stub = v1::Retargeting::NewStub(channel);
+  auto health = grpc::health::v1::Health::NewStub(channel);
+  ASSERT_OK_AND_ASSIGN(std::string small,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  std::string small_id;
+  {
+    grpc::ClientContext context;
+    v1::RegisterTargetRequest request;
+    request.set_neutral_draco(small);
+    v1::RegisterTargetResponse response;
+    ASSERT_TRUE(stub->RegisterTarget(&context, request, &response).ok());
+    small_id = response.target_id();
+  }
+  ASSERT_OK_AND_ASSIGN(std::string frame,
+                       EncodePositionsDraco(world_->frames[2]));
+
+  // Four large registrations of another topology and a rig transfer onto a
+  // fifth, each on its own connection.
+  std::vector<std::string> large;
+  for (int k = 0; k < 5; ++k) {
+    ASSERT_OK_AND_ASSIGN(
+        large.emplace_back(),
+        EncodeMeshDraco(DomeMesh(330, 1.15 + 0.01 * k), {0, 5}));
+  }
+  std::atomic<int> heavy_running{5};
+  std::vector<std::thread> heavy;
+  std::vector<grpc::Status> heavy_status(5);
+  for (int k = 0; k < 5; ++k) {
+    heavy.emplace_back([&, k] {
+      auto own = v1::Retargeting::NewStub(grpc::CreateCustomChannel(
+          server.address(), grpc::InsecureChannelCredentials(), [k] {
+            grpc::ChannelArguments args;
+            args.SetInt("nfdt.heavy", k);  // a channel of its own
+            return args;
+          }()));
+      const std::string* neutral = &large[k];
+      grpc::ClientContext context;
+      if (k < 4) {
+        v1::RegisterTargetRequest request;
+        request.set_neutral_draco(*neutral);
+        v1::RegisterTargetResponse response;
+        heavy_status[k] = own->RegisterTarget(&context, request, &response);
+      } else {
+        v1::TransferBlendshapesRequest request;
+        request.set_neutral_draco(*neutral);
+        auto reader = own->TransferBlendshapes(&context, request);
+        v1::TransferBlendshapesResponse response;
+        while (reader->Read(&response)) {
+        }
+        heavy_status[k] = reader->Finish();
+      }
+      --heavy_running;
+    });
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  // One registration runs and five may wait: of four more calls at once,
+  // those beyond the queue are refused at once (one that got in expires
+  // after 1 s, and its work is skipped).
+  std::atomic<int> refused{0};
+  std::atomic<double> refused_ms{0};
+  std::vector<std::thread> extras;
+  for (int i = 0; i < 4; ++i) {
+    extras.emplace_back([&] {
+      grpc::ClientContext context;
+      context.set_deadline(std::chrono::system_clock::now() +
+                           std::chrono::seconds(1));
+      v1::RegisterTargetRequest request;
+      request.set_neutral_draco(small);
+      v1::RegisterTargetResponse response;
+      const auto t = std::chrono::steady_clock::now();
+      const grpc::Status status =
+          stub->RegisterTarget(&context, request, &response);
+      if (status.error_code() == grpc::UNAVAILABLE) {
+        ++refused;
+        refused_ms = std::max(refused_ms.load(), MsSince(t));
+        EXPECT_THAT(status.error_message(), HasSubstr("queue is full"));
+      }
+    });
+  }
+  for (std::thread& t : extras) t.join();
+
+  double worst_health = 0, worst_info = 0, worst_frame = 0;
+  int rounds = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (heavy_running.load() > 0 && SecondsSince(start) < 60) {
+    auto t = std::chrono::steady_clock::now();
+    {
+      grpc::ClientContext context;
+      grpc::health::v1::HealthCheckRequest request;
+      grpc::health::v1::HealthCheckResponse response;
+      EXPECT_TRUE(health->Check(&context, request, &response).ok());
+    }
+    worst_health = std::max(worst_health, MsSince(t));
+    t = std::chrono::steady_clock::now();
+    Info(*stub);
+    worst_info = std::max(worst_info, MsSince(t));
+    t = std::chrono::steady_clock::now();
+    {
+      RawStream stream(server.address());
+      stream.StartWithId(small_id);
+      stream.Frame(0, frame);
+      v1::RetargetResponse response;
+      while (stream.stream().Read(&response) && !response.has_frame()) {
+      }
+      EXPECT_TRUE(response.has_frame());
+      worst_frame = std::max(worst_frame, MsSince(t));
+      stream.End();
+      stream.Finish();
+    }
+    if (heavy_running.load() > 0) ++rounds;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  const double heavy_seconds = SecondsSince(start);
+  for (std::thread& t : heavy) t.join();
+  // Which calls found the queue full depends on when their bytes arrived;
+  // that some did, and only with UNAVAILABLE, does not.
+  int heavy_ok = 0;
+  for (int k = 0; k < 5; ++k) {
+    if (heavy_status[k].error_code() == grpc::UNAVAILABLE) {
+      ++refused;
+      EXPECT_THAT(heavy_status[k].error_message(), HasSubstr("queue is full"));
+    } else {
+      EXPECT_TRUE(heavy_status[k].ok())
+          << k << ": " << heavy_status[k].error_message();
+      heavy_ok += heavy_status[k].ok();
+    }
+  }
+  EXPECT_GT(refused.load(), 0);
+  EXPECT_GE(heavy_ok, 3);
+  std::printf(
+      "under 4 registrations (108,900 vertices, other topology) and a rig "
+      "transfer, %.1f s, %d rounds: worst health %.0f ms, GetInfo %.0f ms, "
+      "new stream's first frame %.0f ms; %d heavy calls ok, %d calls refused "
+      "(queue full), the slowest extra refusal in %.0f ms\n",
+      heavy_seconds, rounds, worst_health, worst_info, worst_frame, heavy_ok,
+      refused.load(), refused_ms.load());
+  EXPECT_GT(rounds, 0);
+  EXPECT_LT(worst_health, 1000);
+  EXPECT_LT(worst_info, 1000);
+  EXPECT_LT(worst_frame, 1000);
+}
+
+// GET `path` from 127.0.0.1:`port` over a plain socket: the whole reply.
+std::string HttpGet(int port, const std::string& path) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return "";
+  sockaddr_in address = {};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(static_cast<uint16_t>(port));
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  std::string reply;
+  if (connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) ==
+      0) {
+    const std::string request =
+        absl::StrCat("GET ", path, " HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n");
+    if (write(fd, request.data(), request.size()) ==
+        static_cast<ssize_t>(request.size())) {
+      char buffer[4096];
+      for (ssize_t n; (n = read(fd, buffer, sizeof(buffer))) > 0;) {
+        reply.append(buffer, n);
+      }
+    }
+  }
+  close(fd);
+  return reply;
+}
+
+// The value of the series `series` (name and labels) on a metrics page; -1
+// when it is absent.
+double Sample(const std::string& page, const std::string& series) {
+  const std::string key = "\n" + series + " ";
+  const size_t at = page.find(key);
+  if (at == std::string::npos) return -1;
+  return std::atof(page.c_str() + at + key.size());
+}
+
+TEST_F(ServiceTest, MetricsEndpointCountsCallsFramesAndStreams) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_, {"--metrics-listen", "127.0.0.1:0"}));
+  ASSERT_OK(server.WaitServing());
+  const int port = server.MetricsPort();
+  ASSERT_GT(port, 0);
+  const std::string before = HttpGet(port, "/metrics");
+  ASSERT_THAT(before, HasSubstr("200 OK"));
+  EXPECT_THAT(before, HasSubstr("text/plain; version=0.0.4"));
+  EXPECT_EQ(Sample(before, "nfdt_streams_open"), 0);
+  EXPECT_EQ(Sample(before, "nfdt_frames_total{method=\"Retarget\"}"), -1);
+  EXPECT_GT(Sample(before, "process_resident_memory_bytes"), 1e6);
+  EXPECT_EQ(Sample(before, "nfdt_executor_queued{executor=\"registration\"}"),
+            0);
+
+  ASSERT_OK_AND_ASSIGN(std::string neutral,
+                       EncodeMeshDraco(world_->target_neutral, {0, 5}));
+  ASSERT_OK_AND_ASSIGN(std::string frame,
+                       EncodePositionsDraco(world_->frames[4]));
+  RawStream stream(server.address());
+  stream.Start(neutral);
+  v1::RetargetResponse response;
+  ASSERT_TRUE(stream.stream().Read(&response));
+  for (int f = 0; f < 5; ++f) {
+    ASSERT_TRUE(stream.Frame(f, frame));
+    ASSERT_TRUE(stream.stream().Read(&response));
+    ASSERT_TRUE(response.has_frame());
+  }
+  std::string during;
+  for (int i = 0; i < 100; ++i) {  // the fifth write's completion may lag
+    during = HttpGet(port, "/metrics");
+    if (Sample(during, "nfdt_frames_total{method=\"Retarget\"}") == 5) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(Sample(during, "nfdt_streams_open"), 1);
+  EXPECT_EQ(Sample(during, "nfdt_frames_total{method=\"Retarget\"}"), 5);
+  EXPECT_EQ(Sample(during, "nfdt_frame_latency_seconds_count"), 5);
+  EXPECT_EQ(Sample(during, "nfdt_registered_targets"), 2);
+  stream.End();
+  ASSERT_TRUE(stream.Finish().ok());
+
+  auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
+      server.address(), grpc::InsecureChannelCredentials()));
+  Info(*stub);
+  std::string after;
+  for (int i = 0; i < 100; ++i) {
+    after = HttpGet(port, "/metrics");
+    if (Sample(after, "nfdt_streams_open") == 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(Sample(after, "nfdt_streams_open"), 0);
+  EXPECT_EQ(
+      Sample(after, "nfdt_requests_total{method=\"Retarget\",code=\"OK\"}"), 1);
+  EXPECT_GE(
+      Sample(after, "nfdt_requests_total{method=\"GetInfo\",code=\"OK\"}"), 1);
+  EXPECT_EQ(Sample(after,
+                   "nfdt_request_duration_seconds_count{method="
+                   "\"Retarget\"}"),
+            1);
+  EXPECT_THAT(HttpGet(port, "/other"), HasSubstr("404"));
 }
 
 }  // namespace
