@@ -4,6 +4,8 @@ add_library(nfdt_geometry
   mesh.cc
   aabb_tree.cc
   correspondence.cc
+  openings.cc
+  shape_checks.cc
   surface_fit.cc
   delta_transfer.cc
   deformation_transfer.cc

@@ -1,6 +1,7 @@
 #include "core/geometry/aabb_tree.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 
 #include "Eigen/Geometry"
@@ -201,6 +202,55 @@ TriangleAabbTree::Hit TriangleAabbTree::Closest(
     best.normal = (b_[t] - a_[t]).cross(c_[t] - a_[t]).normalized();
   }
   return best;
+}
+
+bool TriangleAabbTree::RayHits(const Eigen::Vector3d& origin,
+                               const Eigen::Vector3d& direction,
+                               double max_t) const {
+  if (nodes_.empty()) return false;
+  const Eigen::Vector3d inv = direction.cwiseInverse();
+  int stack[128];
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const Node& node = nodes_[stack[--top]];
+    // Slab test of the box against the ray segment.
+    double t0 = 0, t1 = max_t;
+    for (int k = 0; k < 3 && t0 <= t1; ++k) {
+      double a = (node.min[k] - origin[k]) * inv[k];
+      double b = (node.max[k] - origin[k]) * inv[k];
+      if (std::isnan(a) || std::isnan(b)) {  // parallel to this slab
+        if (origin[k] < node.min[k] || origin[k] > node.max[k]) t0 = 1, t1 = 0;
+        continue;
+      }
+      if (a > b) std::swap(a, b);
+      t0 = std::max(t0, a);
+      t1 = std::min(t1, b);
+    }
+    if (t0 > t1) continue;
+    if (node.left < 0) {
+      for (int i = node.begin; i < node.end; ++i) {
+        const int t = order_[i];
+        // Moller-Trumbore.
+        const Eigen::Vector3d e1 = b_[t] - a_[t], e2 = c_[t] - a_[t];
+        const Eigen::Vector3d pv = direction.cross(e2);
+        const double det = e1.dot(pv);
+        if (std::abs(det) < 1e-18) continue;
+        const Eigen::Vector3d tv = origin - a_[t];
+        const double u = tv.dot(pv) / det;
+        if (u < 0 || u > 1) continue;
+        const Eigen::Vector3d qv = tv.cross(e1);
+        const double v = direction.dot(qv) / det;
+        if (v < 0 || u + v > 1) continue;
+        const double hit_t = e2.dot(qv) / det;
+        if (hit_t > 0 && hit_t <= max_t) return true;
+      }
+      continue;
+    }
+    stack[top++] = node.left;
+    stack[top++] = node.right;
+  }
+  return false;
 }
 
 }  // namespace nfdt

@@ -39,6 +39,11 @@ class TriangleAabbTree {
   // the tree holds no triangle.
   Hit Closest(const Eigen::Vector3d& query) const;
 
+  // Whether the ray origin + t * direction (direction need not be unit
+  // length) meets a triangle for some t in (0, max_t]. Thread-safe.
+  bool RayHits(const Eigen::Vector3d& origin, const Eigen::Vector3d& direction,
+               double max_t) const;
+
   int num_triangles() const { return static_cast<int>(order_.size()); }
 
  private:

@@ -2,6 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <limits>
+#include <queue>
+#include <utility>
 #include <vector>
 
 #include "Eigen/Geometry"
@@ -522,6 +526,11 @@ absl::Status CorrespondenceOptions::Validate() const {
         "correspondence: need part_distance_mm > 0 and 0 <= "
         "full_coverage_mm < zero_coverage_mm (finite)");
   }
+  if (!(hidden_full_mm >= 0) || !(hidden_zero_mm > hidden_full_mm) ||
+      !std::isfinite(hidden_zero_mm)) {
+    return absl::InvalidArgumentError(
+        "correspondence: need 0 <= hidden_full_mm < hidden_zero_mm (finite)");
+  }
   if (!(part_max_normal_degrees > 0 && part_max_normal_degrees <= 180)) {
     return absl::InvalidArgumentError(
         "correspondence: part_max_normal_degrees must be in (0, 180]");
@@ -536,11 +545,13 @@ absl::Status CorrespondenceOptions::Validate() const {
 }
 
 std::string CorrespondenceSummary::BriefReport() const {
-  return absl::StrFormat(
-      "%s; %s; %d of %d parts covered (%d vertices); closest-point distance "
-      "mean %.3f, max %.3f mm",
-      alignment.BriefReport(), fit.BriefReport(), parts_covered, parts,
-      covered_vertices, mean_distance_mm, max_distance_mm);
+  return absl::StrCat(
+      alignment.BriefReport(), "; ", openings, openings.empty() ? "" : "; ",
+      fit.BriefReport(),
+      absl::StrFormat("; %d of %d parts covered (%d vertices); closest-point "
+                      "distance mean %.3f, max %.3f mm",
+                      parts_covered, parts, covered_vertices, mean_distance_mm,
+                      max_distance_mm));
 }
 
 namespace {
@@ -592,6 +603,135 @@ std::vector<bool> CoveredParts(const TriangleAabbTree& template_tree,
          covered[k] >= options.part_min_template_fraction * template_area);
   }
   return keep;
+}
+
+// The fit's features from matched openings: template lines onto target
+// lines (points at the same fraction of the way from corner to corner), and
+// the side labels of the matched ones.
+FitFeatures OpeningFeatures(const Openings& tmpl, const Openings& target,
+                            const Positions& template_positions,
+                            const Positions& aligned) {
+  FitFeatures f;
+  f.template_side = tmpl.side;
+  f.target_side = target.side;
+  std::vector<Eigen::RowVector3d> points;
+  for (size_t k = 0; k < tmpl.openings.size(); ++k) {
+    const Opening& t = tmpl.openings[k];
+    const Opening& o = target.openings[k];
+    if (!o.found()) {
+      for (int& l : f.template_side)
+        if (l == static_cast<int>(2 * k + 1) ||
+            l == static_cast<int>(2 * k + 2))
+          l = 0;
+      continue;
+    }
+    for (int s = 0; s < 2; ++s) {
+      const std::vector<int>& tl = s == 0 ? t.upper : t.lower;
+      const std::vector<int>& ol = s == 0 ? o.upper : o.lower;
+      // Each template line vertex at its fraction of the way from corner to
+      // corner, onto the target line's point at the same fraction.
+      const Eigen::RowVector3d t_from = template_positions.row(t.upper.front());
+      const Eigen::RowVector3d axis =
+          template_positions.row(t.upper.back()) - t_from;
+      std::vector<double> fraction;
+      for (int v : tl)
+        fraction.push_back(
+            std::clamp((template_positions.row(v) - t_from).dot(axis) /
+                           std::max(axis.squaredNorm(), 1e-300),
+                       0.0, 1.0));
+      const Positions at =
+          PointsAcrossLine(aligned, ol, aligned.row(o.upper.front()),
+                           aligned.row(o.upper.back()), fraction);
+      for (size_t i = 0; i < tl.size(); ++i) {
+        f.template_vertices.push_back(tl[i]);
+        points.push_back(at.row(static_cast<Eigen::Index>(i)));
+      }
+    }
+  }
+  f.target_points.resize(static_cast<Eigen::Index>(points.size()), 3);
+  for (size_t i = 0; i < points.size(); ++i)
+    f.target_points.row(static_cast<Eigen::Index>(i)) = points[i];
+  return f;
+}
+
+double Smoothstep(double x, double full, double zero) {
+  if (x <= full) return 1.0;
+  if (x >= zero) return 0.0;
+  const double t = (x - full) / (zero - full);
+  return 1.0 - t * t * (3.0 - 2.0 * t);
+}
+
+// See CorrespondenceOptions::hidden_full_mm: vertices of covered parts off
+// the visible skin take the correspondence of their nearest skin vertex.
+void FollowTheSkin(const std::vector<bool>& skin, const Positions& aligned,
+                   const PolygonFaces& faces, const std::vector<bool>& kept,
+                   const std::vector<int>& part,
+                   const CorrespondenceOptions& options, Correspondence* c) {
+  const int n = static_cast<int>(aligned.rows());
+  const std::vector<std::vector<int>> nbr = VertexNeighbours(n, faces);
+  std::vector<int> source(n, -1);
+  std::vector<double> depth(n, std::numeric_limits<double>::infinity());
+  using Item = std::pair<double, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+  for (int v = 0; v < n; ++v) {
+    if (!skin[v]) continue;
+    source[v] = v;
+    depth[v] = 0;
+    queue.push({0.0, v});
+  }
+  while (!queue.empty()) {
+    const auto [d, v] = queue.top();
+    queue.pop();
+    if (d > depth[v]) continue;
+    for (int w : nbr[v]) {
+      const double dw = d + (aligned.row(v) - aligned.row(w)).norm();
+      if (dw < depth[w] && dw < options.hidden_zero_mm) {
+        depth[w] = dw;
+        source[w] = source[v];
+        queue.push({dw, w});
+      }
+    }
+  }
+  // Parts with no skin: the nearest skin vertex in space.
+  Triangles skin_triangles = Triangulate(faces);
+  int count = 0;
+  for (int t = 0; t < skin_triangles.rows(); ++t) {
+    if (skin[skin_triangles(t, 0)] && skin[skin_triangles(t, 1)] &&
+        skin[skin_triangles(t, 2)])
+      skin_triangles.row(count++) = skin_triangles.row(t);
+  }
+  skin_triangles.conservativeResize(count, 3);
+  TriangleAabbTree tree;
+  tree.Build(aligned, skin_triangles);
+  std::vector<bool> skin_part(
+      part.empty() ? 0 : *std::max_element(part.begin(), part.end()) + 1,
+      false);
+  for (int v = 0; v < n; ++v)
+    if (skin[v]) skin_part[part[v]] = true;
+  const Correspondence before = *c;
+  ParallelFor(0, n, [&](int v) {
+    if (skin[v] || !kept[part[v]]) return;
+    int from = source[v];
+    double factor = 1.0;
+    if (skin_part[part[v]]) {
+      factor =
+          Smoothstep(depth[v], options.hidden_full_mm, options.hidden_zero_mm);
+      if (from < 0) {
+        c->coverage[v] = 0;
+        return;
+      }
+    } else if (tree.num_triangles() > 0) {
+      const TriangleAabbTree::Hit hit =
+          tree.Closest(aligned.row(v).transpose());
+      int k = 0;
+      hit.barycentric.maxCoeff(&k);
+      from = skin_triangles(hit.triangle, k);
+    }
+    if (from < 0) return;
+    c->triangle[v] = before.triangle[from];
+    c->barycentric.row(v) = before.barycentric.row(from);
+    c->coverage[v] = before.coverage[from] * factor;
+  });
 }
 
 double Coverage(double distance_mm, const CorrespondenceOptions& options) {
@@ -667,12 +807,36 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
       kept_faces.Add(face, target_neutral.faces.arity(f));
   }
 
+  // The openings, matched; their features hold the fit and side labels
+  // keep every closest point on its own side.
+  FitFeatures features;
+  std::vector<bool> target_skin;
+  if (options.openings) {
+    NFDT_ASSIGN_OR_RETURN(
+        const Openings template_openings,
+        FindTemplateOpenings(template_neutral, options.opening));
+    std::vector<bool> use(n);
+    for (int i = 0; i < n; ++i) use[i] = kept[part[i]];
+    NFDT_ASSIGN_OR_RETURN(
+        const Openings target_openings,
+        FindTargetOpenings(template_openings, template_neutral, aligned,
+                           target_neutral.faces, use, options.opening));
+    s.openings = OpeningsReport(template_openings, target_openings);
+    s.template_openings = template_openings;
+    target_skin = target_openings.skin;
+    s.target_openings = target_openings;
+    for (const Opening& o : target_openings.openings)
+      s.openings_missing = s.openings_missing || !o.found();
+    features = OpeningFeatures(template_openings, target_openings,
+                               template_neutral.positions, aligned);
+  }
+
   Positions fitted_template;
   if (options.fit) {
     NFDT_ASSIGN_OR_RETURN(
         fitted_template,
         FitTemplateToSurface(template_neutral, aligned, kept_faces,
-                             options.fitting, &s.fit));
+                             options.fitting, &s.fit, &features));
     // Same triangles, fitted positions: the barycentric coordinates found on
     // the fitted surface name points of the template.
     tree = TriangleAabbTree();
@@ -701,9 +865,35 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
   }
   const Positions& corners =
       options.fit ? fitted_template : template_neutral.positions;
+  // Per side label, the template's triangles off the opposite side.
+  int max_side = 0;
+  for (int l : features.target_side) max_side = std::max(max_side, l);
+  std::vector<TriangleAabbTree> side_trees(max_side + 1);
+  std::vector<std::vector<int>> side_triangle(max_side + 1);
+  for (int l = 1; l <= max_side; ++l) {
+    const int opposite = OppositeSide(l);
+    for (int t = 0; t < c.template_triangles.rows(); ++t) {
+      bool off = true;
+      for (int k = 0; k < 3 && off; ++k)
+        off = features.template_side[c.template_triangles(t, k)] != opposite;
+      if (off) side_triangle[l].push_back(t);
+    }
+    Triangles off(static_cast<Eigen::Index>(side_triangle[l].size()), 3);
+    for (size_t k = 0; k < side_triangle[l].size(); ++k)
+      off.row(static_cast<Eigen::Index>(k)) =
+          c.template_triangles.row(side_triangle[l][k]);
+    side_trees[l].Build(corners, off);  // hits index side_triangle[l]
+  }
   ParallelFor(0, n, [&](int i) {
     const Eigen::Vector3d p = aligned.row(i).transpose();
-    TriangleAabbTree::Hit hit = tree.Closest(inward.row(i).transpose());
+    const int side = features.target_side.empty() ? 0 : features.target_side[i];
+    TriangleAabbTree::Hit hit;
+    if (side > 0 && side_trees[side].num_triangles() > 0) {
+      hit = side_trees[side].Closest(inward.row(i).transpose());
+      hit.triangle = side_triangle[side][hit.triangle];
+    } else {
+      hit = tree.Closest(inward.row(i).transpose());
+    }
     if (border[i]) {
       const auto t = c.template_triangles.row(hit.triangle);
       hit.point = ClosestPointOnTriangle(
@@ -716,6 +906,10 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
     c.distance_mm[i] = std::sqrt(hit.squared_distance);
     c.coverage[i] = kept[part[i]] ? Coverage(c.distance_mm[i], options) : 0.0;
   });
+  if (!target_skin.empty()) {
+    FollowTheSkin(target_skin, aligned, target_neutral.faces, kept, part,
+                  options, &c);
+  }
   for (int i = 0; i < n; ++i) s.covered_vertices += c.coverage[i] > 0;
   s.mean_distance_mm = c.distance_mm.mean();
   s.max_distance_mm = c.distance_mm.maxCoeff();

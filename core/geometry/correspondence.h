@@ -2,10 +2,12 @@
 // neutral, for targets as studios deliver them (their own units and pose, a
 // whole head with eyes and teeth around the face): the template is aligned
 // onto the target (AlignToTemplate: units, rotation, translation and the
-// face's proportions), fitted onto it non-rigidly (surface_fit.h: the two
-// faces' features meet), then every target vertex takes the closest point on
-// the fitted template as a template triangle and barycentric coordinates,
-// and a coverage (the parts the template's face lacks stay still). Computed
+// face's proportions), its mouth and eye openings are found on the target
+// (openings.h), it is fitted onto it non-rigidly with the openings held
+// (surface_fit.h: the two faces' features meet), then every target vertex
+// takes the closest point on the fitted template, on its own side of every
+// opening, as a template triangle and barycentric coordinates, and a
+// coverage (the parts the template's face lacks stay still). Computed
 // once per target; afterwards any per-template-vertex quantity (#Vtemplate by
 // k) is carried to the target by Interpolate(), and template-frame
 // displacements go back by ToTargetDisplacements().
@@ -25,6 +27,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
+#include "core/geometry/openings.h"
 #include "core/geometry/surface_fit.h"
 
 namespace nfdt {
@@ -153,6 +156,23 @@ struct CorrespondenceOptions {
   // surface is, millimetres off between two people.
   bool fit = true;
   FitOptions fitting;
+  // Find the template's mouth and eye openings on the target (openings.h)
+  // and match them: the fit holds the template's lip and lid lines on the
+  // target's, and no closest point (in the fit or in the correspondence)
+  // crosses a matched opening: a vertex on one side of it takes its point on
+  // the same side. An opening the target lacks falls back to closest points
+  // there, with a warning in the summary.
+  bool openings = true;
+  OpeningOptions opening;
+  // With the openings search: a vertex of a covered part off the visible
+  // skin (the inner mouth, a socket behind an eyeball, lashes and tear
+  // films) moves with the nearest skin vertex, along the surface for the
+  // skin's own part (each side of the mouth with its lip) and in space for
+  // other parts; along the surface its coverage falls smoothly from 1 at
+  // `hidden_full_mm` from the skin to 0 at `hidden_zero_mm` (the back of the
+  // inner mouth stays still).
+  double hidden_full_mm = 10.0;
+  double hidden_zero_mm = 40.0;
   // Which target vertices the template's face covers (Correspondence::
   // coverage). A connected part of the target takes part when at least
   // `part_min_fraction` of its area, or `part_min_template_fraction` of the
@@ -161,14 +181,15 @@ struct CorrespondenceOptions {
   // eyeballs, teeth and tongue do not. Within a part, coverage is 1 up to
   // `full_coverage_mm` from the fitted template and falls smoothly to 0 at
   // `zero_coverage_mm` (the back of a head, a neck: they do not move). The
-  // fit leaves a real face ~2 mm from the template on average (the ICT head:
-  // 1.98 mm), so the full band is wider than that.
+  // full band is wider than the fit's mean distance on a real face (about 2
+  // mm); the fade is long enough that a jaw's drop at the template's edge
+  // does not fold the skin under the chin (core/geometry/README.md).
   double part_distance_mm = 8.0;
   double part_max_normal_degrees = 60.0;
   double part_min_fraction = 0.5;
   double part_min_template_fraction = 0.25;
   double full_coverage_mm = 5.0;
-  double zero_coverage_mm = 15.0;
+  double zero_coverage_mm = 40.0;
   absl::Status Validate() const;
 };
 
@@ -178,9 +199,19 @@ struct CorrespondenceSummary {
   int parts = 0;             // connected parts of the target
   int parts_covered = 0;     // of them, taking part
   int covered_vertices = 0;  // target vertices with coverage > 0
+  // What the openings search found ("openings: mouth: contact line, 212
+  // vertices, ...", with a warning for each the target lacks); empty
+  // without it.
+  std::string openings;
   // Closest-point distance to the (fitted) template, template frame.
   double mean_distance_mm = 0;
   double max_distance_mm = 0;
+  // Whether a template opening went unmatched (its warning is in
+  // `openings`).
+  bool openings_missing = false;
+  // The openings themselves (template and target vertex indices), e.g. for
+  // shape_checks.h; empty without the search.
+  Openings template_openings, target_openings;
   std::string BriefReport() const;
 };
 
@@ -244,7 +275,9 @@ struct Correspondence {
 // away, wrong units).
 // A target vertex on a border (a lip of a closed mouth, an eyelid) takes its
 // template triangle from a point half-way to its neighbours' mean, so it
-// lands on its own side of a slit whose two edges touch.
+// lands on its own side of a slit whose two edges touch; a vertex on a side
+// of a matched opening (CorrespondenceOptions::openings) takes it only off
+// the template's opposite side.
 // Both meshes are validated; faces of any arity are triangulated internally.
 // Degenerate (zero-area) template triangles are never chosen. Errors name the
 // mesh ("template neutral: ...", "target neutral: ...").

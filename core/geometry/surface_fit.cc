@@ -12,6 +12,7 @@
 #include "core/base/parallel.h"
 #include "core/base/status_macros.h"
 #include "core/geometry/aabb_tree.h"
+#include "core/geometry/openings.h"
 
 namespace nfdt {
 
@@ -44,8 +45,8 @@ absl::Status FitOptions::Validate() const {
 std::string FitSummary::BriefReport() const {
   return absl::StrFormat(
       "template fit: mean distance to the target %.3f -> %.3f mm, %d border "
-      "pairs",
-      initial_mean_mm, final_mean_mm, border_pairs);
+      "pairs, %d feature pairs",
+      initial_mean_mm, final_mean_mm, border_pairs, feature_pairs);
 }
 
 namespace {
@@ -73,7 +74,7 @@ struct Pull {
 absl::StatusOr<Positions> FitTemplateToSurface(
     const Mesh& template_neutral, const Positions& target_positions,
     const PolygonFaces& target_faces, const FitOptions& options,
-    FitSummary* summary) {
+    FitSummary* summary, const FitFeatures* features) {
   NFDT_RETURN_IF_ERROR(options.Validate());
   if (absl::Status s = template_neutral.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(
@@ -99,6 +100,46 @@ absl::StatusOr<Positions> FitTemplateToSurface(
 
   const Positions& rest = template_neutral.positions;
   const int n = template_neutral.num_vertices();
+  const FitFeatures no_features;
+  const FitFeatures& f = features ? *features : no_features;
+  if (static_cast<Eigen::Index>(f.template_vertices.size()) !=
+          f.target_points.rows() ||
+      (!f.template_side.empty() &&
+       static_cast<int>(f.template_side.size()) != n) ||
+      (!f.target_side.empty() &&
+       static_cast<Eigen::Index>(f.target_side.size()) !=
+           target_positions.rows()) ||
+      f.template_side.empty() != f.target_side.empty()) {
+    return absl::InvalidArgumentError(
+        "template fit: features of the wrong size (one target point per "
+        "template vertex; side labels for every vertex of both or neither)");
+  }
+  std::vector<int> held(n, -1);  // index into f.template_vertices
+  for (size_t k = 0; k < f.template_vertices.size(); ++k) {
+    const int v = f.template_vertices[k];
+    if (v < 0 || v >= n) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("template fit: feature vertex ", v, " out of range"));
+    }
+    held[v] = static_cast<int>(k);
+  }
+  // Per side label, the target's triangles off the opposite side.
+  int max_side = 0;
+  for (int l : f.template_side) max_side = std::max(max_side, l);
+  std::vector<TriangleAabbTree> side_trees(max_side + 1);
+  for (int l = 1; l <= max_side; ++l) {
+    const int opposite = OppositeSide(l);
+    Triangles kept(target_tri.rows(), 3);
+    int count = 0;
+    for (int t = 0; t < target_tri.rows(); ++t) {
+      bool off = true;
+      for (int k = 0; k < 3 && off; ++k)
+        off = f.target_side[target_tri(t, k)] != opposite;
+      if (off) kept.row(count++) = target_tri.row(t);
+    }
+    kept.conservativeResize(count, 3);
+    side_trees[l].Build(target_positions, kept);
+  }
   const Triangles template_tri = Triangulate(template_neutral.faces);
   const EdgeList template_edges = Edges(template_neutral.faces);
   const std::vector<bool> template_border = BorderVertices(n, template_edges);
@@ -140,14 +181,23 @@ absl::StatusOr<Positions> FitTemplateToSurface(
   auto find_pulls = [&]() {
     ParallelFor(0, n, [&](int v) {
       const Eigen::Vector3d x = fitted.row(v).transpose();
-      const TriangleAabbTree::Hit hit = tree.Closest(x);
+      const int side = f.template_side.empty() ? 0 : f.template_side[v];
+      const TriangleAabbTree& search =
+          side > 0 && side_trees[side].num_triangles() > 0 ? side_trees[side]
+                                                           : tree;
+      const TriangleAabbTree::Hit hit = search.Closest(x);
       Pull p;
       p.point = hit.point;
       p.normal = hit.normal;
       p.distance = std::sqrt(hit.squared_distance);
-      if (template_border[v] && !target_border.empty()) {
+      if (held[v] >= 0) {
+        p.point = f.target_points.row(held[v]).transpose();
+        p.normal.setZero();
+        p.distance = (p.point - x).norm();
+        p.border = true;
+      } else if (template_border[v] && !target_border.empty()) {
         double best = std::numeric_limits<double>::infinity();
-        Eigen::Vector3d q;
+        Eigen::Vector3d q = x;
         for (const auto& [a, b] : target_border) {
           const Eigen::Vector3d c =
               ClosestOnSegment(x, target_positions.row(a).transpose(),
@@ -237,7 +287,13 @@ absl::StatusOr<Positions> FitTemplateToSurface(
   }
   find_pulls();
   summary_out.final_mean_mm = mean_distance();
-  for (const Pull& p : pulls) summary_out.border_pairs += p.border;
+  for (int v = 0; v < n; ++v) {
+    if (held[v] >= 0) {
+      ++summary_out.feature_pairs;
+    } else {
+      summary_out.border_pairs += pulls[v].border;
+    }
+  }
   if (!fitted.allFinite()) {
     return absl::InternalError("template fit: non-finite result");
   }

@@ -51,21 +51,41 @@ struct FitOptions {
   absl::Status Validate() const;
 };
 
+// Features matched beforehand (openings.h): template vertices held onto
+// given target points, and side labels that keep each side of an opening on
+// its own side.
+struct FitFeatures {
+  // #K template vertex indices and #K by 3 target points (the target's
+  // frame given to the fit, millimetres), each pulled with border_weight
+  // instead of the vertex's closest point: the template's lip and lid lines
+  // onto the target's.
+  std::vector<int> template_vertices;
+  Positions target_points;
+  // Side labels (Openings::side) of the template (#Vtemplate) and the
+  // target (#Vtarget) vertices, or both empty: a template vertex labelled l
+  // takes its closest point only on target triangles none of whose corners
+  // is labelled OppositeSide(l).
+  std::vector<int> template_side, target_side;
+};
+
 struct FitSummary {
   double initial_mean_mm = 0;  // template vertex to target surface, before
   double final_mean_mm = 0;    // after
   int border_pairs = 0;        // border vertices pulled onto target borders
+  int feature_pairs = 0;       // template vertices held on matched features
   std::string BriefReport() const;
 };
 
 // Template neutral (positions + faces, millimetres) fitted onto the target
 // surface given by `target_positions` (#Vtarget by 3, already in the template
-// frame) and `target_faces`. Returns the fitted template positions
-// (#Vtemplate by 3, same order as the template's). Errors name the mesh.
+// frame) and `target_faces`, with `features` when given (a template border
+// vertex held by a feature takes no border pull). Returns the fitted
+// template positions (#Vtemplate by 3, same order as the template's). Errors
+// name the mesh; INVALID_ARGUMENT on features of the wrong size.
 absl::StatusOr<Positions> FitTemplateToSurface(
     const Mesh& template_neutral, const Positions& target_positions,
     const PolygonFaces& target_faces, const FitOptions& options,
-    FitSummary* summary = nullptr);
+    FitSummary* summary = nullptr, const FitFeatures* features = nullptr);
 
 }  // namespace nfdt
 

@@ -221,9 +221,12 @@ TEST(CorrespondenceTest, AStudioHeadInCentimetresMapsItsFaceAndLeavesTheRest) {
   head.positions = pose.Apply(original);
 
   CorrespondenceSummary summary;
-  ASSERT_OK_AND_ASSIGN(
-      Correspondence c,
-      ComputeCorrespondence(tmpl, head, CorrespondenceOptions(), &summary));
+  // The head goes on 30 mm past the template: a fade to zero at 15 mm (the
+  // default is wider) leaves a band of it still.
+  CorrespondenceOptions options;
+  options.zero_coverage_mm = 15.0;
+  ASSERT_OK_AND_ASSIGN(Correspondence c,
+                       ComputeCorrespondence(tmpl, head, options, &summary));
   std::printf("%s\n", summary.BriefReport().c_str());
   EXPECT_EQ(c.target_unit_mm, kCentimetre);
   EXPECT_EQ(summary.parts, 3);
@@ -255,7 +258,7 @@ TEST(CorrespondenceTest, AStudioHeadInCentimetresMapsItsFaceAndLeavesTheRest) {
       EXPECT_EQ(c.coverage[i], 1.0) << "face vertex " << i;
       EXPECT_NEAR(carried(i, 0), 0.5 * x + original(i, 2), 0.5);
       EXPECT_NEAR(carried(i, 1), y - x, 0.5);
-    } else if (beyond > CorrespondenceOptions().zero_coverage_mm + 0.5) {
+    } else if (beyond > options.zero_coverage_mm + 0.5) {
       ++outside;
       EXPECT_EQ(c.coverage[i], 0.0)
           << "vertex " << i << ", " << beyond << " mm past the template";

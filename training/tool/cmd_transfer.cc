@@ -8,6 +8,7 @@
 #include "absl/strings/str_format.h"
 #include "core/base/files.h"
 #include "core/geometry/correspondence.h"
+#include "core/geometry/shape_checks.h"
 #include "core/io/mesh_io.h"
 #include "core/nn/engine.h"
 #include "training/tool/cli.h"
@@ -145,6 +146,29 @@ int RunTransferRig(const std::vector<std::string>& args) {
   if (absl::Status s = WriteRig(out, target); !s.ok()) return Fail(s);
   std::printf("transferred %d shapes onto %s -> %s\n", target.num_shapes(),
               ef.target.c_str(), out.c_str());
+  // Shape checks (core/geometry/shape_checks.h) on a target of another
+  // topology: lips that do not part, lids that do not meet, flips, tears.
+  const bool same_topology =
+      neutral.num_vertices() == source.neutral.num_vertices() &&
+      TopologyHash(neutral.num_vertices(), neutral.faces) ==
+          TopologyHash(source.neutral.num_vertices(), source.neutral.faces);
+  if (!same_topology && !ef.keep_pose) {
+    ShapeCheckOptions co;
+    co.registration.alignment.target_unit_mm = *ParseUnits(ef.units);
+    absl::StatusOr<ShapeCheckSummary> checks = CheckShapes(source, target, co);
+    if (!checks.ok()) {
+      std::printf("shape checks: not run (%s)\n",
+                  std::string(checks.status().message()).c_str());
+    } else {
+      std::printf(
+          "shape checks (lip opening and lid closure against the "
+          "template's at the target's size):\n");
+      for (const ShapeCheck& c : checks->shapes)
+        std::printf("  %s\n", c.BriefReport().c_str());
+      std::printf("%d of %zu shapes flagged\n", checks->flagged,
+                  checks->shapes.size());
+    }
+  }
   return kExitOk;
 }
 

@@ -1,0 +1,126 @@
+// The face's openings (mouth, eyes) on the template and on a target, matched
+// to each other: what lets the correspondence keep the upper lip on the upper
+// lip and each lid on its lid whatever the target has there (a slit, lips
+// pressed together with an inner mouth behind, lids over eyeballs, nothing).
+//
+//   NFDT_ASSIGN_OR_RETURN(Openings t, FindTemplateOpenings(template_neutral));
+//   NFDT_ASSIGN_OR_RETURN(Openings o, FindTargetOpenings(t, template_neutral,
+//                             aligned_target, target.faces, {}, {}));
+//   // o.openings[k] is t.openings[k] on the target (empty when not found).
+#ifndef NFDT_CORE_GEOMETRY_OPENINGS_H_
+#define NFDT_CORE_GEOMETRY_OPENINGS_H_
+
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/geometry/mesh.h"
+
+namespace nfdt {
+
+enum class OpeningKind { kMouth, kLeftEye, kRightEye };
+// "mouth", "left eye" (the face's own left: +x), "right eye".
+const char* OpeningName(OpeningKind kind);
+
+// How an opening shows on a mesh.
+enum class OpeningSource {
+  kNone,         // not found
+  kBorderLoop,   // a border loop of the mesh (a mouth slit, an eye hole)
+  kContactLine,  // where the visible skin turns inward (closed lips over an
+                 // inner mouth, lids meeting an eyeball)
+};
+
+struct Opening {
+  OpeningKind kind = OpeningKind::kMouth;
+  OpeningSource source = OpeningSource::kNone;
+  // Vertex indices along the upper and the lower side, each ordered from the
+  // corner at lower x to the corner at higher x (template frame); both start
+  // and end at the same two corner vertices. Empty when not found.
+  std::vector<int> upper, lower;
+  bool found() const { return !upper.empty(); }
+  // Distinct vertices on the line (corners once).
+  int num_vertices() const;
+};
+
+// Side labels: 0 away from every opening; for openings[k], 2k+1 on its upper
+// side and 2k+2 on its lower side.
+inline int OppositeSide(int label) {
+  return label <= 0 ? 0 : (label % 2 == 1 ? label + 1 : label - 1);
+}
+
+struct Openings {
+  std::vector<Opening> openings;
+  // #V side label per vertex (see OppositeSide); vertices within
+  // OpeningOptions::side_radius of a found opening's line, along the
+  // surface, take the side of the nearest line vertex (none when that is a
+  // corner: the skin beyond the corners belongs to neither side).
+  std::vector<int> side;
+  // Target only (FindTargetOpenings): #V flags of the visible skin, the
+  // largest connected piece of faces whose corners' normal rays escape;
+  // empty on the template and when the template has no openings.
+  std::vector<bool> skin;
+};
+
+struct OpeningOptions {
+  // Side labels reach this fraction of the template opening's width (its x
+  // extent) along the surface from the line: the lips, the lids.
+  double side_radius = 0.4;
+  // A target loop matches a template opening when its centroid lies within
+  // this fraction of the opening's width of the template's (the target
+  // aligned onto the template) and its width is within [min, max] times
+  // the template's.
+  double max_offset = 0.5;
+  double min_width_ratio = 0.5;
+  double max_width_ratio = 2.0;
+  // Visibility rays along each vertex normal (template millimetres): a
+  // vertex whose ray meets its own part or a closed part (an eyeball, a
+  // tooth) within this length is inside (the inner mouth, the lip contact,
+  // a socket behind an eyeball).
+  double ray_length_mm = 60.0;
+  absl::Status Validate() const;
+};
+
+// The template's openings: its border loops other than the longest (the
+// mask's edge). The lowest is the mouth; of the others the two widest are
+// the eyes, named by the side of x they lie on. positions: template
+// millimetres, face along +z, up +y. A template without inner loops has
+// none (not an error).
+absl::StatusOr<Openings> FindTemplateOpenings(
+    const Mesh& template_neutral, const OpeningOptions& options = {});
+
+// The template's openings found on a target: `aligned` is #Vtarget by 3, the
+// target in the template frame at the template's proportions (Alignment::
+// target_to_template), `faces` its faces, `use` (#Vtarget flags, empty:
+// all) the vertices of the parts the face covers. The visible skin of those
+// parts (vertices whose normal ray escapes, see OpeningOptions) is bounded
+// by the mesh's own border loops and by the lines where it turns inward; the
+// loop nearest each template opening (see max_offset) is its match. Result:
+// openings in the template's order (kNone where none matched) and side
+// labels with the same numbering as the template's.
+absl::StatusOr<Openings> FindTargetOpenings(const Openings& template_openings,
+                                            const Mesh& template_neutral,
+                                            const Positions& aligned,
+                                            const PolygonFaces& faces,
+                                            const std::vector<bool>& use,
+                                            const OpeningOptions& options = {});
+
+// "mouth: contact line, 212 vertices; left eye: border loop, 40 vertices;
+// ..." for the template's openings, with a warning for each not found.
+std::string OpeningsReport(const Openings& template_openings,
+                           const Openings& target_openings);
+
+// Points of a vertex line (indices into positions, #V by 3) where its
+// projection onto the axis from `from` to `to` (1 by 3 each) first reaches
+// each fraction s in [0, 1] (#s): #s by 3. Pairs the upper and the lower
+// line of an opening across it (from corner to corner) even where one line
+// takes a detour (a lid line around the inner corner of an eye).
+Positions PointsAcrossLine(const Positions& positions,
+                           const std::vector<int>& line,
+                           const Eigen::RowVector3d& from,
+                           const Eigen::RowVector3d& to,
+                           const std::vector<double>& s);
+
+}  // namespace nfdt
+
+#endif  // NFDT_CORE_GEOMETRY_OPENINGS_H_
