@@ -283,7 +283,7 @@ TEST(OpeningsTest, TheIctHeadOpensItsLips) {
 // gap with no flipped skin triangle. Not met (disabled, bar kept): the
 // template's eye opening is 6.8 mm, the head's 12.8 mm at the template's
 // proportions, and delta transfer moves a lid by the template's lid travel,
-// so it closes 26% / 29% (see core/geometry/README.md).
+// so it closes 46% / 47% (see core/geometry/README.md).
 TEST(OpeningsTest, DISABLED_TheIctHeadClosesItsLids) {
   const std::vector<ShapeCheck> checks =
       IctChecks({"eyeBlink_L", "eyeBlink_R"});
