@@ -10,6 +10,7 @@ find_path(NFDT_STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
 
 set(NFDT_IO_SOURCES
   eval_set.cc
+  read_limits.cc
   prompt_sheet.cc
   image_io.cc
   mesh_io.cc

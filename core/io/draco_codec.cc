@@ -1,16 +1,22 @@
 #include "core/io/draco_codec.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
 
 #include "absl/strings/str_cat.h"
 #include "core/base/status_macros.h"
+#include "draco/compression/config/compression_shared.h"
 #include "draco/compression/decode.h"
 #include "draco/compression/encode.h"
+#include "draco/compression/point_cloud/point_cloud_decoder.h"
 #include "draco/core/decoder_buffer.h"
 #include "draco/core/encoder_buffer.h"
+#include "draco/core/varint_decoding.h"
 #include "draco/mesh/mesh.h"
+#include "draco/metadata/geometry_metadata.h"
+#include "draco/metadata/metadata_decoder.h"
 #include "draco/point_cloud/point_cloud.h"
 
 namespace nfdt {
@@ -73,6 +79,129 @@ absl::Status FromDraco(const draco::Status& s, const char* what) {
   if (s.ok()) return absl::OkStatus();
   return absl::InvalidArgumentError(
       absl::StrCat("Draco: ", what, ": ", s.error_msg_string()));
+}
+
+// What a Draco buffer declares ahead of its payload, read without decoding
+// it. `faces` is -1 for a point cloud.
+struct DeclaredCounts {
+  draco::EncodedGeometryType type = draco::INVALID_GEOMETRY_TYPE;
+  int64_t points = 0;
+  int64_t faces = -1;
+};
+
+// Reads a count stored as uint32 (older bitstreams) or as a varint.
+bool ReadCount(bool fixed_width, draco::DecoderBuffer* buffer,
+               uint32_t* value) {
+  if (fixed_width) return buffer->Decode(value);
+  return draco::DecodeVarint(value, buffer);
+}
+
+// Walks the header, the optional metadata and the first fields of the
+// geometry data as Draco's decoders do (point_cloud_decoder.cc,
+// mesh_sequential_decoder.cc, mesh_edgebreaker_decoder_impl.cc), stopping at
+// the counts. Bitstreams 1.0 to 2.2 (mesh) and 2.3 (point cloud).
+absl::StatusOr<DeclaredCounts> PeekCounts(const std::string& bytes) {
+  draco::DecoderBuffer buffer;
+  buffer.Init(bytes.data(), bytes.size());
+  draco::DracoHeader header;
+  const draco::Status hs =
+      draco::PointCloudDecoder::DecodeHeader(&buffer, &header);
+  if (!hs.ok()) return FromDraco(hs, "not a Draco buffer");
+  if (header.version_major < 1 || header.version_major > 2) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("Draco: unknown bitstream version ", header.version_major,
+                     ".", header.version_minor));
+  }
+  const uint16_t version =
+      DRACO_BITSTREAM_VERSION(header.version_major, header.version_minor);
+  buffer.set_bitstream_version(version);
+  if (version >= DRACO_BITSTREAM_VERSION(1, 3) &&
+      (header.flags & METADATA_FLAG_MASK)) {
+    draco::GeometryMetadata metadata;
+    draco::MetadataDecoder metadata_decoder;
+    if (!metadata_decoder.DecodeGeometryMetadata(&buffer, &metadata)) {
+      return absl::InvalidArgumentError("Draco: corrupt metadata");
+    }
+  }
+  const absl::Status truncated =
+      absl::InvalidArgumentError("Draco: buffer ends inside its header");
+  DeclaredCounts counts;
+  counts.type = static_cast<draco::EncodedGeometryType>(header.encoder_type);
+  if (counts.type == draco::POINT_CLOUD) {
+    // Sequential and kd-tree point clouds both start with an int32 count.
+    int32_t points = 0;
+    if (!buffer.Decode(&points)) return truncated;
+    if (points < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("Draco: buffer declares ", points, " points"));
+    }
+    counts.points = points;
+    return counts;
+  }
+  if (counts.type != draco::TRIANGULAR_MESH) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("Draco: unknown geometry type ",
+                     static_cast<int>(header.encoder_type)));
+  }
+  uint32_t faces = 0, points = 0;
+  if (header.encoder_method == draco::MESH_SEQUENTIAL_ENCODING) {
+    const bool fixed = version < DRACO_BITSTREAM_VERSION(2, 2);
+    if (!ReadCount(fixed, &buffer, &faces) ||
+        !ReadCount(fixed, &buffer, &points)) {
+      return truncated;
+    }
+  } else if (header.encoder_method == draco::MESH_EDGEBREAKER_ENCODING) {
+    uint8_t traversal_type = 0;
+    if (!buffer.Decode(&traversal_type)) return truncated;
+    const bool fixed = version < DRACO_BITSTREAM_VERSION(2, 0);
+    if (version < DRACO_BITSTREAM_VERSION(2, 2)) {
+      uint32_t new_vertices = 0;
+      if (!ReadCount(fixed, &buffer, &new_vertices)) return truncated;
+    }
+    // Corners, hence points, of an edgebreaker mesh are at most 3 per face;
+    // its encoded vertices are checked as points.
+    if (!ReadCount(fixed, &buffer, &points) ||
+        !ReadCount(fixed, &buffer, &faces)) {
+      return truncated;
+    }
+  } else {
+    return absl::InvalidArgumentError(
+        absl::StrCat("Draco: unknown mesh encoding method ",
+                     static_cast<int>(header.encoder_method)));
+  }
+  counts.points = points;
+  counts.faces = faces;
+  return counts;
+}
+
+// The counts of `bytes`, checked: the geometry type is `type`, the point
+// count is `expected_points` (when >= 0) and every count is within `limits`.
+absl::StatusOr<DeclaredCounts> CheckDeclaredCounts(
+    const std::string& bytes, draco::EncodedGeometryType type,
+    int64_t expected_points, const ReadLimits& limits) {
+  if (bytes.empty()) return absl::InvalidArgumentError("Draco: empty buffer");
+  NFDT_RETURN_IF_ERROR(limits.Validate());
+  NFDT_ASSIGN_OR_RETURN(DeclaredCounts counts, PeekCounts(bytes));
+  if (counts.type != type) {
+    return absl::InvalidArgumentError(
+        type == draco::TRIANGULAR_MESH
+            ? "Draco: buffer holds a point cloud, not a mesh"
+            : "Draco: buffer holds a mesh, expected a point cloud of "
+              "positions");
+  }
+  if (expected_points >= 0 && counts.points != expected_points) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("Draco: buffer holds ", counts.points,
+                     " vertices, expected ", expected_points));
+  }
+  NFDT_RETURN_IF_ERROR(CheckLimit("Draco: buffer declares", counts.points,
+                                  limits.max_vertices, "points"));
+  NFDT_RETURN_IF_ERROR(CheckLimit("Draco: buffer declares", counts.faces,
+                                  limits.max_faces, "faces"));
+  // Edgebreaker meshes may carry up to 3 points per face.
+  NFDT_RETURN_IF_ERROR(CheckLimit("Draco: buffer declares", counts.faces * 3,
+                                  limits.max_vertices * 3, "face corners"));
+  return counts;
 }
 
 // Positions of every point of a decoded point cloud, checking the attribute
@@ -147,20 +276,22 @@ absl::StatusOr<std::string> EncodeMeshDraco(const Mesh& mesh,
   return std::string(buffer.data(), buffer.size());
 }
 
-absl::StatusOr<Mesh> DecodeMeshDraco(const std::string& bytes) {
-  if (bytes.empty()) return absl::InvalidArgumentError("Draco: empty buffer");
+absl::StatusOr<Mesh> DecodeMeshDraco(const std::string& bytes,
+                                     const ReadLimits& limits) {
+  NFDT_RETURN_IF_ERROR(
+      CheckDeclaredCounts(bytes, draco::TRIANGULAR_MESH, -1, limits).status());
   draco::DecoderBuffer buffer;
   buffer.Init(bytes.data(), bytes.size());
-  auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
-  if (!type.ok()) return FromDraco(type.status(), "not a Draco buffer");
-  if (type.value() != draco::TRIANGULAR_MESH) {
-    return absl::InvalidArgumentError(
-        "Draco: buffer holds a point cloud, not a mesh");
-  }
   draco::Decoder decoder;
   auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
   if (!decoded.ok()) return FromDraco(decoded.status(), "mesh decoding");
   const draco::Mesh& dmesh = *decoded.value();
+  // Points after decoding may outnumber the encoded vertices (attribute
+  // seams split them), so the limits are checked again.
+  NFDT_RETURN_IF_ERROR(CheckLimit("Draco: decoded mesh has", dmesh.num_points(),
+                                  limits.max_vertices, "points"));
+  NFDT_RETURN_IF_ERROR(CheckLimit("Draco: decoded mesh has", dmesh.num_faces(),
+                                  limits.max_faces, "faces"));
   Mesh mesh;
   NFDT_ASSIGN_OR_RETURN(mesh.positions, ExtractPositions(dmesh));
   const uint32_t n = static_cast<uint32_t>(mesh.num_vertices());
@@ -195,16 +326,13 @@ absl::StatusOr<std::string> EncodePositionsDraco(const Positions& positions,
 }
 
 absl::StatusOr<Positions> DecodePositionsDraco(const std::string& bytes,
-                                               int expected_vertices) {
-  if (bytes.empty()) return absl::InvalidArgumentError("Draco: empty buffer");
+                                               int expected_vertices,
+                                               const ReadLimits& limits) {
+  NFDT_RETURN_IF_ERROR(
+      CheckDeclaredCounts(bytes, draco::POINT_CLOUD, expected_vertices, limits)
+          .status());
   draco::DecoderBuffer buffer;
   buffer.Init(bytes.data(), bytes.size());
-  auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
-  if (!type.ok()) return FromDraco(type.status(), "not a Draco buffer");
-  if (type.value() != draco::POINT_CLOUD) {
-    return absl::InvalidArgumentError(
-        "Draco: buffer holds a mesh, expected a point cloud of positions");
-  }
   draco::Decoder decoder;
   auto decoded = decoder.DecodePointCloudFromBuffer(&buffer);
   if (!decoded.ok()) return FromDraco(decoded.status(), "point cloud decoding");
@@ -233,9 +361,12 @@ absl::StatusOr<std::string> DracoFrameCodec::Encode(
 
 absl::StatusOr<Positions> DracoFrameCodec::Decode(
     const std::string& bytes) const {
+  // The count is fixed by the reference, so that is the only bound needed.
+  ReadLimits limits;
+  limits.max_vertices = std::max<int64_t>(1, reference_.rows());
   NFDT_ASSIGN_OR_RETURN(
       Positions delta,
-      DecodePositionsDraco(bytes, static_cast<int>(reference_.rows())));
+      DecodePositionsDraco(bytes, static_cast<int>(reference_.rows()), limits));
   return Positions(delta + reference_);
 }
 

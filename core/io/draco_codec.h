@@ -7,6 +7,12 @@
 // plus float32 rounding (values travel as float32: 4 * FLT_EPSILON * the
 // largest |coordinate|); MaxQuantisationError() returns that bound.
 // position_bits = 0 sends float32 values unquantised.
+//
+// Decoding is bounded: the point and face counts a buffer declares are read
+// from its header and checked against ReadLimits before Draco allocates for
+// them, so a message of a few bytes cannot claim billions of points. Every
+// decode error is INVALID_ARGUMENT except a count over a limit,
+// RESOURCE_EXHAUSTED. Decoding is thread-safe (no shared state).
 #ifndef NFDT_CORE_IO_DRACO_CODEC_H_
 #define NFDT_CORE_IO_DRACO_CODEC_H_
 
@@ -14,6 +20,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
+#include "core/io/read_limits.h"
 
 namespace nfdt {
 
@@ -26,15 +33,20 @@ struct DracoOptions {
 // is kept. Use for a target neutral sent once.
 absl::StatusOr<std::string> EncodeMeshDraco(const Mesh& mesh,
                                             const DracoOptions& options = {});
-absl::StatusOr<Mesh> DecodeMeshDraco(const std::string& bytes);
+// Decodes a mesh buffer (sequential or edgebreaker) of at most
+// limits.max_vertices points and limits.max_faces triangles.
+absl::StatusOr<Mesh> DecodeMeshDraco(const std::string& bytes,
+                                     const ReadLimits& limits = {});
 
 // Positions only (#V by 3, millimetres), as a sequential point cloud: the
 // decoded vertex i is the encoded vertex i.
 absl::StatusOr<std::string> EncodePositionsDraco(
     const Positions& positions, const DracoOptions& options = {});
-// `expected_vertices` >= 0 rejects a buffer with another count.
+// `expected_vertices` >= 0 rejects a buffer with another count before
+// decoding it; any count is bounded by limits.max_vertices.
 absl::StatusOr<Positions> DecodePositionsDraco(const std::string& bytes,
-                                               int expected_vertices = -1);
+                                               int expected_vertices = -1,
+                                               const ReadLimits& limits = {});
 
 // Frame encoder relative to a reference (e.g. the template neutral): encodes
 // positions - reference, whose small range quantises much finer at the same
@@ -43,6 +55,7 @@ class DracoFrameCodec {
  public:
   DracoFrameCodec(Positions reference, DracoOptions options);
   absl::StatusOr<std::string> Encode(const Positions& frame) const;
+  // Accepts only a buffer of num_vertices() points (checked before decoding).
   absl::StatusOr<Positions> Decode(const std::string& bytes) const;
   int num_vertices() const { return static_cast<int>(reference_.rows()); }
 

@@ -24,6 +24,7 @@
 #include "core/base/files.h"
 #include "core/base/status_macros.h"
 #include "core/io/io_internal.h"
+#include "nlohmann/json.hpp"
 #include "tiny_gltf.h"
 
 namespace nfdt::io_internal {
@@ -89,7 +90,8 @@ double LoadComponent(const unsigned char* p, int type, bool normalized) {
   return 0;
 }
 
-// Bounds-checked view of `count` elements of `comps` components.
+// Bounds-checked view of `count` elements of `comps` components. Every
+// offset comes from the file, so the arithmetic is checked for overflow.
 absl::Status ReadView(const tinygltf::Model& model, int view_index,
                       size_t offset, size_t count, int comps, int type,
                       bool normalized, const std::string& what,
@@ -112,13 +114,21 @@ absl::Status ReadView(const tinygltf::Model& model, int view_index,
   }
   const std::vector<unsigned char>& data = model.buffers[view.buffer].data;
   const size_t stride = view.byteStride ? view.byteStride : elem;
-  const size_t start = view.byteOffset + offset;
-  const size_t need = count == 0 ? 0 : start + stride * (count - 1) + elem;
-  if (count > 0 && (need > view.byteOffset + view.byteLength ||
-                    need > data.size() || stride < elem)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        what, ": accessor runs past the end of its buffer (truncated file?)"));
+  const absl::Status past_end = absl::InvalidArgumentError(absl::StrCat(
+      what, ": accessor runs past the end of its buffer (truncated file?)"));
+  // The view must lie inside the buffer, the elements inside the view.
+  if (view.byteOffset > data.size() ||
+      view.byteLength > data.size() - view.byteOffset) {
+    return past_end;
   }
+  if (count > 0) {
+    if (stride < elem || offset > view.byteLength ||
+        elem > view.byteLength - offset ||
+        count - 1 > (view.byteLength - offset - elem) / stride) {
+      return past_end;
+    }
+  }
+  const size_t start = view.byteOffset + offset;
   out->resize(count * comps);
   const size_t csize = ComponentBytes(type);
   for (size_t i = 0; i < count; ++i) {
@@ -130,9 +140,11 @@ absl::Status ReadView(const tinygltf::Model& model, int view_index,
   return absl::OkStatus();
 }
 
-// Reads an accessor (dense or sparse) as doubles, `comps` per element.
+// Reads an accessor (dense or sparse) as doubles, `comps` per element; an
+// accessor of more than `max_count` elements is refused before allocating.
 absl::Status ReadAccessor(const tinygltf::Model& model, int index, int comps,
-                          const std::string& what, std::vector<double>* out) {
+                          int64_t max_count, const std::string& what,
+                          std::vector<double>* out) {
   if (index < 0 || index >= static_cast<int>(model.accessors.size())) {
     return absl::InvalidArgumentError(
         absl::StrCat(what, ": accessor ", index, " does not exist"));
@@ -142,6 +154,19 @@ absl::Status ReadAccessor(const tinygltf::Model& model, int index, int comps,
   if (have != comps) {
     return absl::InvalidArgumentError(absl::StrCat(
         what, ": accessor has ", have, " components, expected ", comps));
+  }
+  // An accessor without a buffer view is all zeros of any declared count.
+  if (a.count > static_cast<uint64_t>(max_count)) {
+    return CheckLimit(absl::StrCat(what, ": accessor declares"),
+                      static_cast<int64_t>(std::min<uint64_t>(
+                          a.count, std::numeric_limits<int64_t>::max())),
+                      max_count, "elements");
+  }
+  if (a.sparse.isSparse &&
+      (a.sparse.count < 0 || static_cast<size_t>(a.sparse.count) > a.count)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, ": sparse accessor of ", a.sparse.count,
+                     " values for ", a.count, " elements"));
   }
   if (a.bufferView >= 0) {
     NFDT_RETURN_IF_ERROR(ReadView(model, a.bufferView, a.byteOffset, a.count,
@@ -160,11 +185,11 @@ absl::Status ReadAccessor(const tinygltf::Model& model, int index, int comps,
         model, a.sparse.values.bufferView, a.sparse.values.byteOffset,
         a.sparse.count, comps, a.componentType, a.normalized, what, &values));
     for (size_t i = 0; i < indices.size(); ++i) {
-      const size_t at = static_cast<size_t>(indices[i]);
-      if (at >= a.count) {
+      if (!(indices[i] >= 0 && indices[i] < static_cast<double>(a.count))) {
         return absl::InvalidArgumentError(
-            absl::StrCat(what, ": sparse index ", at, " out of range"));
+            absl::StrCat(what, ": sparse index ", indices[i], " out of range"));
       }
+      const size_t at = static_cast<size_t>(indices[i]);
       for (int c = 0; c < comps; ++c) {
         (*out)[at * comps + c] = values[i * comps + c];
       }
@@ -258,28 +283,79 @@ bool PerVertexValues(const Mesh& mesh, const Matrix& values,
   return true;
 }
 
+// The JSON of a .gltf, or of a .glb's first chunk; empty when it cannot be
+// found (tinygltf then reports the file as unreadable).
+std::string GltfJson(const std::string& bytes, const std::string& ext) {
+  if (ext != "glb") return bytes;
+  if (bytes.size() < 20 || bytes.compare(0, 4, "glTF") != 0) return "";
+  uint32_t length = 0;
+  std::memcpy(&length, bytes.data() + 12, sizeof(length));
+  if (bytes.compare(16, 4, "JSON") != 0 || length > bytes.size() - 20) {
+    return "";
+  }
+  return bytes.substr(20, length);
+}
+
+// Refuses a glTF whose buffers or images name files (URIs other than data:
+// URIs): bytes parsed in memory have no folder to resolve them in.
+absl::Status CheckNoExternalFiles(const std::string& bytes,
+                                  const std::string& ext,
+                                  const std::string& path) {
+  const nlohmann::json json =
+      nlohmann::json::parse(GltfJson(bytes, ext), nullptr,
+                            /*allow_exceptions=*/false);
+  if (!json.is_object()) return absl::OkStatus();
+  for (const char* list : {"buffers", "images"}) {
+    auto it = json.find(list);
+    if (it == json.end() || !it->is_array()) continue;
+    for (const nlohmann::json& item : *it) {
+      if (!item.is_object()) continue;
+      auto uri = item.find("uri");
+      if (uri == item.end() || !uri->is_string()) continue;
+      const std::string& value = uri->get_ref<const std::string&>();
+      if (value.compare(0, 5, "data:") != 0) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            path, ": ", list, " refer to the file '", value.substr(0, 200),
+            "', which glTF bytes in memory cannot resolve"));
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
-absl::StatusOr<Rig> ReadGltfRig(const std::string& path) {
-  NFDT_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(path));
+absl::StatusOr<Rig> ParseGltfRig(const std::string& bytes,
+                                 const std::string& ext,
+                                 const std::string& path,
+                                 const std::string& folder,
+                                 const ReadLimits& limits) {
   if (bytes.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": file is empty"));
+  }
+  // tinygltf takes the size as unsigned int.
+  NFDT_RETURN_IF_ERROR(
+      CheckLimit(path, static_cast<int64_t>(bytes.size()),
+                 std::min<int64_t>(limits.max_file_bytes,
+                                   std::numeric_limits<unsigned int>::max()),
+                 "bytes"));
+  if (folder.empty()) {
+    NFDT_RETURN_IF_ERROR(CheckNoExternalFiles(bytes, ext, path));
   }
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(&SkipImage, nullptr);
   tinygltf::Model model;
   std::string err, warn;
   bool ok;
-  if (FileExtension(path) == "glb") {
+  if (ext == "glb") {
     ok = loader.LoadBinaryFromMemory(
         &model, &err, &warn,
         reinterpret_cast<const unsigned char*>(bytes.data()),
-        static_cast<unsigned int>(bytes.size()), "");
+        static_cast<unsigned int>(bytes.size()), folder);
   } else {
-    std::string base_dir = path.substr(0, path.find_last_of('/') + 1);
     ok = loader.LoadASCIIFromString(&model, &err, &warn, bytes.data(),
                                     static_cast<unsigned int>(bytes.size()),
-                                    base_dir);
+                                    folder);
   }
   if (!ok) {
     return absl::InvalidArgumentError(
@@ -298,11 +374,12 @@ absl::StatusOr<Rig> ReadGltfRig(const std::string& path) {
   Rig rig;
   Mesh& mesh = rig.neutral;
   std::vector<double> pos, uv, nrm, idx;
-  std::vector<std::vector<double>> target_pos;
   std::vector<double> all_uv, all_nrm;
   bool has_uv = true, has_nrm = true;
-  size_t num_targets = gmesh->primitives[0].targets.size();
-  int base = 0;
+  const size_t num_targets = gmesh->primitives[0].targets.size();
+  NFDT_RETURN_IF_ERROR(CheckLimit(path, static_cast<int64_t>(num_targets),
+                                  limits.max_shapes, "morph targets"));
+  int64_t base = 0;
   std::vector<double> all_pos;
   std::vector<std::vector<double>> all_targets(num_targets);
   for (size_t p = 0; p < gmesh->primitives.size(); ++p) {
@@ -317,12 +394,20 @@ absl::StatusOr<Rig> ReadGltfRig(const std::string& path) {
     if (position == prim.attributes.end()) {
       return absl::InvalidArgumentError(absl::StrCat(what, ": no POSITION"));
     }
-    NFDT_RETURN_IF_ERROR(ReadAccessor(model, position->second, 3, what, &pos));
+    NFDT_RETURN_IF_ERROR(ReadAccessor(model, position->second, 3,
+                                      limits.max_vertices - base, what, &pos));
     const size_t nv = pos.size() / 3;
+    // The neutral and every morph target hold all vertices read so far.
+    NFDT_RETURN_IF_ERROR(CheckLimit(
+        path,
+        (base + static_cast<int64_t>(nv)) *
+            (1 + static_cast<int64_t>(num_targets)),
+        limits.max_total_vertices, "vertices over the neutral and its shapes"));
     all_pos.insert(all_pos.end(), pos.begin(), pos.end());
     auto texcoord = prim.attributes.find("TEXCOORD_0");
     if (has_uv && texcoord != prim.attributes.end()) {
-      NFDT_RETURN_IF_ERROR(ReadAccessor(model, texcoord->second, 2, what, &uv));
+      NFDT_RETURN_IF_ERROR(
+          ReadAccessor(model, texcoord->second, 2, nv, what, &uv));
       if (uv.size() != nv * 2) {
         return absl::InvalidArgumentError(
             absl::StrCat(what, ": TEXCOORD_0 count differs from POSITION"));
@@ -333,7 +418,8 @@ absl::StatusOr<Rig> ReadGltfRig(const std::string& path) {
     }
     auto normal = prim.attributes.find("NORMAL");
     if (has_nrm && normal != prim.attributes.end()) {
-      NFDT_RETURN_IF_ERROR(ReadAccessor(model, normal->second, 3, what, &nrm));
+      NFDT_RETURN_IF_ERROR(
+          ReadAccessor(model, normal->second, 3, nv, what, &nrm));
       if (nrm.size() != nv * 3) {
         return absl::InvalidArgumentError(
             absl::StrCat(what, ": NORMAL count differs from POSITION"));
@@ -343,7 +429,9 @@ absl::StatusOr<Rig> ReadGltfRig(const std::string& path) {
       has_nrm = false;
     }
     if (prim.indices >= 0) {
-      NFDT_RETURN_IF_ERROR(ReadAccessor(model, prim.indices, 1, what, &idx));
+      NFDT_RETURN_IF_ERROR(
+          ReadAccessor(model, prim.indices, 1,
+                       3 * (limits.max_faces - mesh.num_faces()), what, &idx));
     } else {
       idx.resize(nv);
       for (size_t i = 0; i < nv; ++i) idx[i] = static_cast<double>(i);
@@ -356,12 +444,13 @@ absl::StatusOr<Rig> ReadGltfRig(const std::string& path) {
     for (size_t t = 0; t < idx.size(); t += 3) {
       int32_t tri[3];
       for (int c = 0; c < 3; ++c) {
-        if (idx[t + c] < 0 || idx[t + c] >= nv) {
+        // Written so that a NaN (a float index accessor) fails too.
+        if (!(idx[t + c] >= 0 && idx[t + c] < nv)) {
           return absl::InvalidArgumentError(
               absl::StrCat(what, ": triangle ", t / 3, " refers to vertex ",
                            idx[t + c], " of ", nv));
         }
-        tri[c] = base + static_cast<int32_t>(idx[t + c]);
+        tri[c] = static_cast<int32_t>(base) + static_cast<int32_t>(idx[t + c]);
       }
       mesh.faces.Add(tri, 3);
     }
@@ -374,8 +463,9 @@ absl::StatusOr<Rig> ReadGltfRig(const std::string& path) {
       auto tp = prim.targets[t].find("POSITION");
       std::vector<double> delta(nv * 3, 0.0);
       if (tp != prim.targets[t].end()) {
-        NFDT_RETURN_IF_ERROR(ReadAccessor(
-            model, tp->second, 3, absl::StrCat(what, " target ", t), &delta));
+        NFDT_RETURN_IF_ERROR(ReadAccessor(model, tp->second, 3, nv,
+                                          absl::StrCat(what, " target ", t),
+                                          &delta));
         if (delta.size() != nv * 3) {
           return absl::InvalidArgumentError(
               absl::StrCat(what, ": morph target ", t, " has ",
@@ -389,9 +479,9 @@ absl::StatusOr<Rig> ReadGltfRig(const std::string& path) {
       }
       all_targets[t].insert(all_targets[t].end(), delta.begin(), delta.end());
     }
-    base += static_cast<int>(nv);
+    base += static_cast<int64_t>(nv);
   }
-  const int nv = base;
+  const int nv = static_cast<int>(base);
   mesh.positions = Eigen::Map<const Positions>(all_pos.data(), nv, 3);
   if (has_uv) {
     mesh.uvs = Eigen::Map<const TexCoords>(all_uv.data(), nv, 2);
@@ -422,6 +512,15 @@ absl::StatusOr<Rig> ReadGltfRig(const std::string& path) {
   absl::Status s = rig.Validate();
   if (!s.ok()) return WithPath(path, s);
   return rig;
+}
+
+absl::StatusOr<Rig> ReadGltfRig(const std::string& path,
+                                const ReadLimits& limits) {
+  NFDT_ASSIGN_OR_RETURN(std::string bytes, ReadFileBounded(path, limits));
+  const size_t slash = path.find_last_of('/');
+  const std::string folder =
+      slash == std::string::npos ? "./" : path.substr(0, slash + 1);
+  return ParseGltfRig(bytes, FileExtension(path), path, folder, limits);
 }
 
 absl::Status WriteGltfRig(const std::string& path, const Rig& rig) {

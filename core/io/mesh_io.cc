@@ -1,5 +1,6 @@
 #include "core/io/mesh_io.h"
 
+#include <atomic>
 #include <cstdio>
 #include <filesystem>
 #include <set>
@@ -24,7 +25,7 @@ absl::Status WithPath(const std::string& path, const absl::Status& s) {
 }
 
 absl::StatusOr<nlohmann::json> ReadJsonFile(const std::string& path) {
-  NFDT_ASSIGN_OR_RETURN(std::string text, ReadFileToString(path));
+  NFDT_ASSIGN_OR_RETURN(std::string text, ReadFileBounded(path, ReadLimits()));
   try {
     return nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
@@ -44,22 +45,25 @@ using io_internal::WithPath;
 
 namespace {
 
-absl::StatusOr<Mesh> ReadMeshUnvalidated(const std::string& path) {
+absl::StatusOr<Mesh> ReadMeshUnvalidated(const std::string& path,
+                                         const ReadLimits& limits) {
   const std::string ext = FileExtension(path);
   if (ext == "obj") {
-    NFDT_ASSIGN_OR_RETURN(std::string text, ReadFileToString(path));
-    return ParseObj(text, path);
+    NFDT_ASSIGN_OR_RETURN(std::string text,
+                          io_internal::ReadFileBounded(path, limits));
+    return ParseObj(text, path, limits);
   }
   if (ext == "ply" || ext == "off" || ext == "stl") {
-    return io_internal::ReadOpenMeshFile(path);
+    return io_internal::ReadOpenMeshFile(path, limits);
   }
   if (ext == "glb" || ext == "gltf") {
-    NFDT_ASSIGN_OR_RETURN(Rig rig, io_internal::ReadGltfRig(path));
+    NFDT_ASSIGN_OR_RETURN(Rig rig, io_internal::ReadGltfRig(path, limits));
     return std::move(rig.neutral);
   }
   if (ext == "drc") {
-    NFDT_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(path));
-    absl::StatusOr<Mesh> mesh = DecodeMeshDraco(bytes);
+    NFDT_ASSIGN_OR_RETURN(std::string bytes,
+                          io_internal::ReadFileBounded(path, limits));
+    absl::StatusOr<Mesh> mesh = DecodeMeshDraco(bytes, limits);
     if (!mesh.ok()) return WithPath(path, mesh.status());
     return mesh;
   }
@@ -70,26 +74,43 @@ absl::StatusOr<Mesh> ReadMeshUnvalidated(const std::string& path) {
 
 // Positions of one frame or shape file: OBJ takes the fast path that skips
 // faces, other formats are read whole.
-absl::StatusOr<Positions> ReadPositions(const std::string& path) {
+absl::StatusOr<Positions> ReadPositions(const std::string& path,
+                                        const ReadLimits& limits) {
   if (FileExtension(path) == "obj") {
-    NFDT_ASSIGN_OR_RETURN(std::string text, ReadFileToString(path));
-    NFDT_ASSIGN_OR_RETURN(Positions p, ParseObjPositions(text, path));
+    NFDT_ASSIGN_OR_RETURN(std::string text,
+                          io_internal::ReadFileBounded(path, limits));
+    NFDT_ASSIGN_OR_RETURN(Positions p, ParseObjPositions(text, path, limits));
     if (p.rows() == 0) {
       return absl::InvalidArgumentError(
           absl::StrCat(path, ": mesh has no vertices"));
     }
     return p;
   }
-  NFDT_ASSIGN_OR_RETURN(Mesh mesh, ReadMesh(path));
+  NFDT_ASSIGN_OR_RETURN(Mesh mesh, ReadMesh(path, limits));
   return std::move(mesh.positions);
 }
 
 // Reads `paths` in parallel; the first failure (in path order) is returned.
+// Their vertices together may not pass `vertex_budget`: once they do, the
+// files not yet read are skipped, so memory stays within the budget plus one
+// file per thread.
 absl::StatusOr<std::vector<Positions>> ReadAllPositions(
-    const std::vector<std::string>& paths) {
+    const std::vector<std::string>& paths, const ReadLimits& limits,
+    int64_t vertex_budget) {
   std::vector<absl::StatusOr<Positions>> read(paths.size());
-  ParallelFor(0, static_cast<int>(paths.size()),
-              [&](int i) { read[i] = ReadPositions(paths[i]); });
+  std::atomic<int64_t> total{0};
+  ParallelFor(0, static_cast<int>(paths.size()), [&](int i) {
+    if (total.load() > vertex_budget) {
+      read[i] = CheckLimit(paths[i], total.load(), vertex_budget,
+                           "vertices read before this file");
+      return;
+    }
+    read[i] = ReadPositions(paths[i], limits);
+    if (read[i].ok() && (total += read[i]->rows()) > vertex_budget) {
+      read[i] = CheckLimit(paths[i], total.load(), vertex_budget,
+                           "vertices read with the files before it");
+    }
+  });
   std::vector<Positions> out;
   out.reserve(paths.size());
   for (auto& r : read) {
@@ -131,18 +152,21 @@ absl::Status CheckVertexCounts(const std::vector<std::string>& paths,
   return absl::OkStatus();
 }
 
-// Checks a printf pattern has exactly one integer conversion (%d, %04d) and
-// no other conversion, so formatting it with one int is safe.
+// Checks a printf pattern has exactly one integer conversion (%d, %04d, at
+// most 2 width digits) and no other conversion, so formatting it with one
+// int is safe and short.
 bool IsFramePattern(const std::string& pattern) {
   int conversions = 0;
   for (size_t i = 0; i < pattern.size(); ++i) {
     if (pattern[i] != '%') continue;
     ++i;
     if (i < pattern.size() && pattern[i] == '%') continue;
+    const size_t width_start = i;
     while (i < pattern.size() &&
            std::isdigit(static_cast<unsigned char>(pattern[i]))) {
       ++i;
     }
+    if (i - width_start > 2) return false;
     if (i >= pattern.size() || pattern[i] != 'd') return false;
     ++conversions;
   }
@@ -157,8 +181,10 @@ std::string FormatFrame(const std::string& pattern, int index) {
 
 }  // namespace
 
-absl::StatusOr<Mesh> ReadMesh(const std::string& path) {
-  NFDT_ASSIGN_OR_RETURN(Mesh mesh, ReadMeshUnvalidated(path));
+absl::StatusOr<Mesh> ReadMesh(const std::string& path,
+                              const ReadLimits& limits) {
+  NFDT_RETURN_IF_ERROR(limits.Validate());
+  NFDT_ASSIGN_OR_RETURN(Mesh mesh, ReadMeshUnvalidated(path, limits));
   NFDT_RETURN_IF_ERROR(WithPath(path, mesh.Validate()));
   return mesh;
 }
@@ -185,7 +211,8 @@ absl::Status WriteMesh(const std::string& path, const Mesh& mesh) {
                    "' (expected obj, ply, off, stl, glb, gltf or drc)"));
 }
 
-absl::StatusOr<Rig> ReadRig(const std::string& path) {
+absl::StatusOr<Rig> ReadRig(const std::string& path, const ReadLimits& limits) {
+  NFDT_RETURN_IF_ERROR(limits.Validate());
   std::error_code ec;
   Rig rig;
   if (!fs::is_directory(path, ec)) {
@@ -197,7 +224,7 @@ absl::StatusOr<Rig> ReadRig(const std::string& path) {
       return absl::InvalidArgumentError(absl::StrCat(
           path, ": a rig is a .glb/.gltf file or a folder with neutral.obj"));
     }
-    NFDT_ASSIGN_OR_RETURN(rig, io_internal::ReadGltfRig(path));
+    NFDT_ASSIGN_OR_RETURN(rig, io_internal::ReadGltfRig(path, limits));
   } else {
     std::vector<std::string> files = MeshFilesIn(path);
     std::string neutral_path;
@@ -213,9 +240,14 @@ absl::StatusOr<Rig> ReadRig(const std::string& path) {
       return absl::NotFoundError(
           absl::StrCat(path, ": rig folder has no neutral.obj"));
     }
-    NFDT_ASSIGN_OR_RETURN(rig.neutral, ReadMesh(neutral_path));
+    NFDT_RETURN_IF_ERROR(CheckLimit(path,
+                                    static_cast<int64_t>(shape_paths.size()),
+                                    limits.max_shapes, "shape files"));
+    NFDT_ASSIGN_OR_RETURN(rig.neutral, ReadMesh(neutral_path, limits));
     NFDT_ASSIGN_OR_RETURN(std::vector<Positions> shapes,
-                          ReadAllPositions(shape_paths));
+                          ReadAllPositions(shape_paths, limits,
+                                           limits.max_total_vertices -
+                                               rig.neutral.num_vertices()));
     std::set<std::string> names;
     for (size_t i = 0; i < shapes.size(); ++i) {
       const std::string name = FileStem(shape_paths[i]);
@@ -271,7 +303,9 @@ absl::Status WriteRig(const std::string& path, const Rig& rig) {
 }
 
 absl::StatusOr<std::vector<Positions>> ReadFrames(const std::string& input,
-                                                  int expected_vertices) {
+                                                  int expected_vertices,
+                                                  const ReadLimits& limits) {
+  NFDT_RETURN_IF_ERROR(limits.Validate());
   std::error_code ec;
   std::vector<std::string> paths;
   std::vector<Positions> frames;
@@ -282,7 +316,10 @@ absl::StatusOr<std::vector<Positions>> ReadFrames(const std::string& input,
       return absl::NotFoundError(
           absl::StrCat(input, ": folder holds no mesh files"));
     }
-    NFDT_ASSIGN_OR_RETURN(frames, ReadAllPositions(paths));
+    NFDT_RETURN_IF_ERROR(CheckLimit(input, static_cast<int64_t>(paths.size()),
+                                    limits.max_frames, "frame files"));
+    NFDT_ASSIGN_OR_RETURN(
+        frames, ReadAllPositions(paths, limits, limits.max_total_vertices));
   } else if (input.find('%') != std::string::npos) {
     if (!IsFramePattern(input)) {
       return absl::InvalidArgumentError(
@@ -292,18 +329,25 @@ absl::StatusOr<std::vector<Positions>> ReadFrames(const std::string& input,
     }
     int first = FileExists(FormatFrame(input, 0)) ? 0 : 1;
     for (int i = first; FileExists(FormatFrame(input, i)); ++i) {
+      if (static_cast<int64_t>(paths.size()) >= limits.max_frames) {
+        return CheckLimit(input, limits.max_frames + 1, limits.max_frames,
+                          "or more frame files");
+      }
       paths.push_back(FormatFrame(input, i));
     }
     if (paths.empty()) {
       return absl::NotFoundError(
           absl::StrCat(input, ": no frame found (tried indices 0 and 1)"));
     }
-    NFDT_ASSIGN_OR_RETURN(frames, ReadAllPositions(paths));
+    NFDT_ASSIGN_OR_RETURN(
+        frames, ReadAllPositions(paths, limits, limits.max_total_vertices));
   } else if (ext == "pc2") {
-    NFDT_ASSIGN_OR_RETURN(frames, ReadPointCache(input));
+    NFDT_ASSIGN_OR_RETURN(frames, ReadPointCache(input, limits));
     paths.assign(frames.size(), input);
   } else if (ext == "glb" || ext == "gltf") {
-    NFDT_ASSIGN_OR_RETURN(Rig rig, io_internal::ReadGltfRig(input));
+    NFDT_ASSIGN_OR_RETURN(Rig rig, io_internal::ReadGltfRig(input, limits));
+    NFDT_RETURN_IF_ERROR(CheckLimit(input, rig.num_shapes(), limits.max_frames,
+                                    "morph targets as frames"));
     for (Blendshape& shape : rig.shapes) {
       frames.push_back(std::move(shape.positions));
       paths.push_back(

@@ -7,6 +7,9 @@
 // a sequence of frames of one topology, float32, the DCC standard).
 //
 // Every function returns a Status whose message starts with the file path.
+// Every reader is bounded by its ReadLimits (read_limits.h): counts a file
+// declares are checked before memory is allocated for them, and a count over
+// a limit is RESOURCE_EXHAUSTED. Readers are thread-safe.
 #ifndef NFDT_CORE_IO_MESH_IO_H_
 #define NFDT_CORE_IO_MESH_IO_H_
 
@@ -15,12 +18,14 @@
 
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
+#include "core/io/read_limits.h"
 
 namespace nfdt {
 
 // Reads one mesh (obj, ply, off, stl, glb/gltf neutral, drc). Validates it:
 // indices in range, finite coordinates, at least one vertex.
-absl::StatusOr<Mesh> ReadMesh(const std::string& path);
+absl::StatusOr<Mesh> ReadMesh(const std::string& path,
+                              const ReadLimits& limits = {});
 
 // Writes one mesh, format by extension, atomically (temp file + rename).
 absl::Status WriteMesh(const std::string& path, const Mesh& mesh);
@@ -28,13 +33,15 @@ absl::Status WriteMesh(const std::string& path, const Mesh& mesh);
 // A rig is a GLB/glTF with named morph targets, or a folder holding
 // neutral.obj plus one mesh per shape (file name = shape name, any mesh
 // extension). Shapes must match the neutral's vertex count; the message names
-// the offending file.
-absl::StatusOr<Rig> ReadRig(const std::string& path);
+// the offending file. At most limits.max_shapes shapes.
+absl::StatusOr<Rig> ReadRig(const std::string& path,
+                            const ReadLimits& limits = {});
 // Writes a GLB (path ends in .glb) or an OBJ folder (any other path).
 absl::Status WriteRig(const std::string& path, const Rig& rig);
 
 // Point cache (.pc2): #frames positions arrays of the same vertex count.
-absl::StatusOr<std::vector<Positions>> ReadPointCache(const std::string& path);
+absl::StatusOr<std::vector<Positions>> ReadPointCache(
+    const std::string& path, const ReadLimits& limits = {});
 // Positions are stored as float32, so a written cache reads back rounded to
 // float precision.
 absl::Status WritePointCache(const std::string& path,
@@ -48,7 +55,8 @@ struct PointCacheInfo {
   double start_frame = 0;
   double sample_rate = 1;
 };
-absl::StatusOr<PointCacheInfo> ReadPointCacheInfo(const std::string& path);
+absl::StatusOr<PointCacheInfo> ReadPointCacheInfo(
+    const std::string& path, const ReadLimits& limits = {});
 
 // A sequence of frames of one topology, from:
 //   - a .pc2 point cache,
@@ -57,8 +65,10 @@ absl::StatusOr<PointCacheInfo> ReadPointCacheInfo(const std::string& path);
 //     until the first missing index),
 //   - a .glb rig: its morph targets, in order, as frames.
 // Each frame must have `expected_vertices` vertices (-1: any, but all equal).
-absl::StatusOr<std::vector<Positions>> ReadFrames(const std::string& input,
-                                                  int expected_vertices = -1);
+// At most limits.max_frames frames; a pattern's width is at most 2 digits.
+absl::StatusOr<std::vector<Positions>> ReadFrames(
+    const std::string& input, int expected_vertices = -1,
+    const ReadLimits& limits = {});
 
 }  // namespace nfdt
 

@@ -44,6 +44,14 @@ std::string At(const std::string& path, long line) {
   return absl::StrCat(path, ":", line, ": ");
 }
 
+// RESOURCE_EXHAUSTED: the text goes past `limit` elements of one kind.
+absl::Status OverLimit(const std::string& where, int64_t limit,
+                       const char* what) {
+  return absl::ResourceExhaustedError(
+      absl::StrCat(where, "more than ", limit, " ", what,
+                   ", over the reading limit of ", limit));
+}
+
 // Resolves a 1-based or negative (relative) OBJ index against `count`
 // elements read so far. Returns -1 when out of range.
 int32_t Resolve(long index, size_t count) {
@@ -79,7 +87,7 @@ void ToMatrix(
 
 // The shared parser; `positions_only` skips everything but `v` lines.
 absl::Status Parse(std::string_view text, const std::string& path,
-                   bool positions_only, Mesh* mesh) {
+                   bool positions_only, const ReadLimits& limits, Mesh* mesh) {
   std::vector<double> positions, uvs, normals;
   positions.reserve(text.size() / 24);
   PolygonFaces faces;
@@ -119,6 +127,9 @@ absl::Status Parse(std::string_view text, const std::string& path,
                            " has a non-finite coordinate"));
         }
       }
+      if (static_cast<int64_t>(positions.size() / 3) >= limits.max_vertices) {
+        return OverLimit(At(path, line), limits.max_vertices, "vertices");
+      }
       positions.insert(positions.end(), xyz, xyz + 3);
       continue;  // optional w or colour ignored
     }
@@ -145,7 +156,15 @@ absl::Status Parse(std::string_view text, const std::string& path,
       corner_t.clear();
       corner_n.clear();
       bool has_t = false, has_n = false;
+      if (faces.num_faces() >= limits.max_faces) {
+        return OverLimit(At(path, line), limits.max_faces, "faces");
+      }
       while (!c.AtEnd()) {
+        if (static_cast<int64_t>(corner_v.size()) >= limits.max_face_corners) {
+          return OverLimit(
+              absl::StrCat(At(path, line), "face ", faces.num_faces(), ": "),
+              limits.max_face_corners, "corners");
+        }
         long v = 0, t = 0, n = 0;
         if (!c.Integer(&v)) {
           return absl::InvalidArgumentError(absl::StrCat(
@@ -250,17 +269,19 @@ absl::Status Parse(std::string_view text, const std::string& path,
 
 }  // namespace
 
-absl::StatusOr<Mesh> ParseObj(std::string_view text, const std::string& path) {
+absl::StatusOr<Mesh> ParseObj(std::string_view text, const std::string& path,
+                              const ReadLimits& limits) {
   Mesh mesh;
-  absl::Status s = Parse(text, path, /*positions_only=*/false, &mesh);
+  absl::Status s = Parse(text, path, /*positions_only=*/false, limits, &mesh);
   if (!s.ok()) return s;
   return mesh;
 }
 
 absl::StatusOr<Positions> ParseObjPositions(std::string_view text,
-                                            const std::string& path) {
+                                            const std::string& path,
+                                            const ReadLimits& limits) {
   Mesh mesh;
-  absl::Status s = Parse(text, path, /*positions_only=*/true, &mesh);
+  absl::Status s = Parse(text, path, /*positions_only=*/true, limits, &mesh);
   if (!s.ok()) return s;
   return std::move(mesh.positions);
 }

@@ -17,17 +17,21 @@
 
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
+#include "core/io/read_limits.h"
 
 namespace nfdt {
 
 // Parses OBJ text. `path` only names the source in error messages, which read
-// "<path>:<line>: <problem>". Does not run Mesh::Validate().
-absl::StatusOr<Mesh> ParseObj(std::string_view text, const std::string& path);
+// "<path>:<line>: <problem>". Does not run Mesh::Validate(). More vertices,
+// faces or corners of one face than `limits` allow is RESOURCE_EXHAUSTED.
+absl::StatusOr<Mesh> ParseObj(std::string_view text, const std::string& path,
+                              const ReadLimits& limits = {});
 
 // Reads only the `v` lines (#V by 3): the fast path for blendshapes and frames
 // whose connectivity is known from elsewhere.
 absl::StatusOr<Positions> ParseObjPositions(std::string_view text,
-                                            const std::string& path);
+                                            const std::string& path,
+                                            const ReadLimits& limits = {});
 
 // OBJ text of `mesh` (v, vt, vn, then f with v/t/n corners).
 std::string FormatObj(const Mesh& mesh);

@@ -17,12 +17,15 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <vector>
 
 #include "OpenMesh/Core/IO/MeshIO.hh"
 #include "OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh"
 #include "OpenMesh/Core/System/omstream.hh"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "absl/strings/string_view.h"
 #include "core/base/files.h"
 #include "core/base/status_macros.h"
 #include "core/io/io_internal.h"
@@ -48,48 +51,176 @@ void SilenceOpenMesh() {
   (void)silenced;
 }
 
-// The vertex count a PLY or OFF header declares, or -1 when it cannot tell.
-long DeclaredVertexCount(const std::string& bytes, const std::string& ext) {
-  const std::string head =
-      bytes.substr(0, std::min<size_t>(bytes.size(), 4096));
-  if (ext == "ply") {
-    const size_t at = head.find("element vertex ");
-    if (at == std::string::npos) return -1;
-    return std::strtol(head.c_str() + at + 15, nullptr, 10);
+// Counts a file's header declares; -1 where the format has none.
+struct DeclaredCounts {
+  long vertices = -1;
+  long faces = -1;
+};
+
+// The lines of a text, one at a time, without copying it.
+class Lines {
+ public:
+  explicit Lines(const std::string& text) : text_(text) {}
+  // The next line without its end of line; false at the end of the text.
+  bool Next(absl::string_view* line) {
+    if (at_ >= text_.size()) return false;
+    size_t end = text_.find('\n', at_);
+    if (end == std::string::npos) end = text_.size();
+    *line = absl::string_view(text_).substr(at_, end - at_);
+    at_ = end + 1;
+    return true;
   }
-  // OFF: first non-comment line after the "OFF" keyword holds "nv nf ne".
-  std::vector<std::string> lines = absl::StrSplit(head, '\n');
+
+ private:
+  const std::string& text_;
+  size_t at_ = 0;
+};
+
+absl::string_view Trim(absl::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) {
+    s.remove_prefix(1);
+  }
+  while (!s.empty() &&
+         (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) {
+    s.remove_suffix(1);
+  }
+  return s;
+}
+
+// Whitespace-separated integers of `s`, as many as parse (at most `n`).
+std::vector<long> Integers(absl::string_view s, int n) {
+  std::vector<long> out;
+  const std::string text(s);
+  const char* p = text.c_str();
+  while (static_cast<int>(out.size()) < n) {
+    char* end = nullptr;
+    const long value = std::strtol(p, &end, 10);
+    if (end == p) break;
+    out.push_back(value);
+    p = end;
+  }
+  return out;
+}
+
+// PLY: the "element vertex N" and "element face N" lines of the text header
+// (which binary PLY files have too), up to end_header.
+absl::StatusOr<DeclaredCounts> PlyCounts(const std::string& bytes,
+                                         const std::string& path) {
+  DeclaredCounts counts;
+  Lines lines(bytes);
+  absl::string_view line;
+  while (lines.Next(&line)) {
+    line = Trim(line);
+    if (line == "end_header") {
+      if (counts.faces < 0) counts.faces = 0;  // a point cloud
+      return counts;
+    }
+    if (!absl::StartsWith(line, "element ")) continue;
+    std::vector<absl::string_view> words =
+        absl::StrSplit(line, ' ', absl::SkipEmpty());
+    if (words.size() != 3) continue;
+    const std::vector<long> n = Integers(words[2], 1);
+    if (n.empty()) continue;
+    if (words[1] == "vertex" && counts.vertices < 0) counts.vertices = n[0];
+    if (words[1] == "face" && counts.faces < 0) counts.faces = n[0];
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat(path, ": PLY header has no end_header line"));
+}
+
+// OFF: the first non-comment line after the keyword ([ST][C][N][4][n]OFF)
+// holds "nv nf ne"; the counts may share the keyword's line.
+absl::StatusOr<DeclaredCounts> OffCounts(const std::string& bytes,
+                                         const std::string& path) {
+  DeclaredCounts counts;
+  Lines lines(bytes);
+  absl::string_view line;
   bool seen_keyword = false;
-  for (const std::string& line : lines) {
-    size_t start = line.find_first_not_of(" \t\r");
-    if (start == std::string::npos || line[start] == '#') continue;
+  while (lines.Next(&line)) {
+    line = Trim(line);
+    if (line.empty() || line[0] == '#') continue;
     if (!seen_keyword) {
       seen_keyword = true;
-      const std::string word =
-          line.substr(start, line.find_first_of(" \t\r", start) - start);
-      if (word.find("OFF") != std::string::npos) {
-        const size_t rest = line.find_first_of(" \t", start);
-        if (rest == std::string::npos ||
-            line.find_first_not_of(" \t\r", rest) == std::string::npos) {
-          continue;  // counts on the next line
+      const size_t space = line.find_first_of(" \t");
+      const absl::string_view word = line.substr(0, space);
+      if (word.find("OFF") != absl::string_view::npos) {
+        if (word.find('n') != absl::string_view::npos ||
+            line.find("BINARY") != absl::string_view::npos) {
+          return absl::InvalidArgumentError(absl::StrCat(
+              path, ": ", word,
+              (line.find("BINARY") != absl::string_view::npos ? " BINARY" : ""),
+              " is not read; only text OFF with 3D vertices is"));
         }
-        return std::strtol(line.c_str() + rest, nullptr, 10);
+        if (space == absl::string_view::npos) continue;  // counts next line
+        line = Trim(line.substr(space));
+        if (line.empty()) continue;
       }
     }
-    return std::strtol(line.c_str() + start, nullptr, 10);
+    const std::vector<long> n = Integers(line, 2);
+    if (n.size() < 2) break;
+    counts.vertices = n[0];
+    counts.faces = n[1];
+    return counts;
   }
-  return -1;
+  return absl::InvalidArgumentError(
+      absl::StrCat(path, ": OFF file has no vertex and face counts"));
+}
+
+// STL: a binary file is an 80-byte header, a uint32 triangle count and 50
+// bytes per triangle; anything else is read as text (bounded by its size).
+DeclaredCounts StlCounts(const std::string& bytes) {
+  DeclaredCounts counts;
+  if (bytes.size() < 84) return counts;
+  uint32_t triangles = 0;
+  std::memcpy(&triangles, bytes.data() + 80, sizeof(triangles));
+  if (bytes.size() == 84 + 50 * static_cast<uint64_t>(triangles)) {
+    counts.faces = static_cast<long>(triangles);
+    counts.vertices = 3 * counts.faces;  // corners before merging
+  }
+  return counts;
+}
+
+// Checks the counts a header declares against `limits` before OpenMesh
+// reserves memory for them.
+absl::StatusOr<DeclaredCounts> CheckDeclaredCounts(const std::string& bytes,
+                                                   const std::string& ext,
+                                                   const std::string& path,
+                                                   const ReadLimits& limits) {
+  DeclaredCounts counts;
+  if (ext == "ply") {
+    NFDT_ASSIGN_OR_RETURN(counts, PlyCounts(bytes, path));
+  } else if (ext == "off") {
+    NFDT_ASSIGN_OR_RETURN(counts, OffCounts(bytes, path));
+  } else {
+    counts = StlCounts(bytes);
+  }
+  if (ext != "stl" && (counts.vertices < 0 || counts.faces < 0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(path, ": header declares ", counts.vertices,
+                     " vertices and ", counts.faces, " faces"));
+  }
+  // Binary STL lists every triangle's 3 corners before merging them.
+  const int64_t vertex_limit =
+      ext == "stl" ? 3 * limits.max_faces : limits.max_vertices;
+  NFDT_RETURN_IF_ERROR(
+      CheckLimit(path, counts.vertices, vertex_limit, "vertices"));
+  NFDT_RETURN_IF_ERROR(CheckLimit(path, counts.faces, limits.max_faces,
+                                  ext == "stl" ? "triangles" : "faces"));
+  return counts;
 }
 
 }  // namespace
 
-absl::StatusOr<Mesh> ReadOpenMeshFile(const std::string& path) {
+absl::StatusOr<Mesh> ReadOpenMeshFile(const std::string& path,
+                                      const ReadLimits& limits) {
   SilenceOpenMesh();
-  NFDT_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(path));
+  NFDT_ASSIGN_OR_RETURN(std::string bytes, ReadFileBounded(path, limits));
   if (bytes.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": file is empty"));
   }
   const std::string ext = FileExtension(path);
+  NFDT_ASSIGN_OR_RETURN(const DeclaredCounts declared,
+                        CheckDeclaredCounts(bytes, ext, path, limits));
   OmMesh om;
   om.request_vertex_normals();
   om.request_vertex_texcoords2D();
@@ -101,15 +232,16 @@ absl::StatusOr<Mesh> ReadOpenMeshFile(const std::string& path) {
         absl::StrCat(path, ": OpenMesh could not read this ", ext,
                      " file (truncated or malformed?)"));
   }
-  if (ext != "stl") {
-    const long declared = DeclaredVertexCount(bytes, ext);
-    if (declared >= 0 && declared != static_cast<long>(om.n_vertices())) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          path, ": header declares ", declared, " vertices but OpenMesh read ",
-          om.n_vertices(),
-          " (non-manifold faces are split or dropped by OpenMesh)"));
-    }
+  if (ext != "stl" && declared.vertices != static_cast<long>(om.n_vertices())) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(path, ": header declares ", declared.vertices,
+                     " vertices but OpenMesh read ", om.n_vertices(),
+                     " (non-manifold faces are split or dropped by OpenMesh)"));
   }
+  NFDT_RETURN_IF_ERROR(
+      CheckLimit(path, om.n_vertices(), limits.max_vertices, "vertices"));
+  NFDT_RETURN_IF_ERROR(
+      CheckLimit(path, om.n_faces(), limits.max_faces, "faces"));
   Mesh mesh;
   const int nv = static_cast<int>(om.n_vertices());
   mesh.positions.resize(nv, 3);

@@ -30,7 +30,8 @@ void Store(T value, std::string* out) {
 }
 
 absl::StatusOr<PointCacheInfo> ParseHeader(const std::string& bytes,
-                                           const std::string& path) {
+                                           const std::string& path,
+                                           const ReadLimits& limits) {
   if (bytes.size() < kHeaderBytes) {
     return absl::DataLossError(
         absl::StrCat(path, ": point cache is ", bytes.size(),
@@ -55,12 +56,20 @@ absl::StatusOr<PointCacheInfo> ParseHeader(const std::string& bytes,
         absl::StrCat(path, ": point cache header has ", info.num_points,
                      " points and ", info.num_frames, " frames"));
   }
+  NFDT_RETURN_IF_ERROR(
+      CheckLimit(path, info.num_points, limits.max_vertices, "points"));
+  NFDT_RETURN_IF_ERROR(
+      CheckLimit(path, info.num_frames, limits.max_frames, "frames"));
+  NFDT_RETURN_IF_ERROR(
+      CheckLimit(path, static_cast<int64_t>(info.num_points) * info.num_frames,
+                 limits.max_total_vertices, "vertices over all frames"));
   return info;
 }
 
 }  // namespace
 
-absl::StatusOr<PointCacheInfo> ReadPointCacheInfo(const std::string& path) {
+absl::StatusOr<PointCacheInfo> ReadPointCacheInfo(const std::string& path,
+                                                  const ReadLimits& limits) {
   // Only the header: a cache may hold thousands of frames.
   if (!FileExists(path)) {
     return absl::NotFoundError(absl::StrCat(path, ": no such file"));
@@ -72,12 +81,15 @@ absl::StatusOr<PointCacheInfo> ReadPointCacheInfo(const std::string& path) {
   std::string header(kHeaderBytes, '\0');
   header.resize(std::fread(header.data(), 1, kHeaderBytes, f));
   std::fclose(f);
-  return ParseHeader(header, path);
+  return ParseHeader(header, path, limits);
 }
 
-absl::StatusOr<std::vector<Positions>> ReadPointCache(const std::string& path) {
-  NFDT_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(path));
-  NFDT_ASSIGN_OR_RETURN(PointCacheInfo info, ParseHeader(bytes, path));
+namespace io_internal {
+
+absl::StatusOr<std::vector<Positions>> ParsePointCache(
+    const std::string& bytes, const std::string& path,
+    const ReadLimits& limits) {
+  NFDT_ASSIGN_OR_RETURN(PointCacheInfo info, ParseHeader(bytes, path, limits));
   const uint64_t floats = static_cast<uint64_t>(info.num_points) * 3 *
                           static_cast<uint64_t>(info.num_frames);
   const uint64_t want = kHeaderBytes + floats * sizeof(float);
@@ -103,6 +115,16 @@ absl::StatusOr<std::vector<Positions>> ReadPointCache(const std::string& path) {
     }
   }
   return frames;
+}
+
+}  // namespace io_internal
+
+absl::StatusOr<std::vector<Positions>> ReadPointCache(
+    const std::string& path, const ReadLimits& limits) {
+  NFDT_RETURN_IF_ERROR(limits.Validate());
+  NFDT_ASSIGN_OR_RETURN(std::string bytes,
+                        io_internal::ReadFileBounded(path, limits));
+  return io_internal::ParsePointCache(bytes, path, limits);
 }
 
 absl::Status WritePointCache(const std::string& path,
