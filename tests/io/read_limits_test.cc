@@ -1,0 +1,225 @@
+// Readers and decoders bounded by ReadLimits: inputs of a few bytes that
+// declare billions of elements are refused (RESOURCE_EXHAUSTED, naming the
+// count) before anything is allocated for them, and inputs at a limit pass.
+#include "core/io/read_limits.h"
+
+#include <cstring>
+#include <fstream>
+
+#include "absl/strings/str_cat.h"
+#include "core/base/files.h"
+#include "core/io/draco_codec.h"
+#include "core/io/mesh_io.h"
+#include "core/io/obj_format.h"
+#include "tests/io/test_meshes.h"
+#include "tests/testing/status_matchers.h"
+
+namespace nfdt {
+namespace {
+
+using ::nfdt::testing::QuadTestMesh;
+using ::nfdt::testing::StatusIs;
+using ::nfdt::testing::TempDir;
+using ::testing::HasSubstr;
+
+constexpr auto kExhausted = absl::StatusCode::kResourceExhausted;
+
+// A Draco header: "DRACO", version, geometry type, method, no flags.
+std::string DracoHeader(int major, int minor, int type, int method) {
+  std::string h = "DRACO";
+  for (int b : {major, minor, type, method, 0, 0}) h.push_back(char(b));
+  return h;
+}
+
+std::string Varint(uint32_t v) {
+  std::string out;
+  do {
+    uint8_t b = v & 0x7f;
+    v >>= 7;
+    if (v) b |= 0x80;
+    out.push_back(char(b));
+  } while (v);
+  return out;
+}
+
+void WriteBytes(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+TEST(ReadLimitsTest, ValidateNamesTheLimit) {
+  ReadLimits limits;
+  EXPECT_OK(limits.Validate());
+  limits.max_faces = 0;
+  EXPECT_THAT(limits.Validate(), StatusIs(absl::StatusCode::kInvalidArgument,
+                                          HasSubstr("max_faces")));
+  EXPECT_THAT(ReadMesh("any.obj", limits),
+              StatusIs(absl::StatusCode::kInvalidArgument));
+}
+
+TEST(ReadLimitsTest, DracoCountsAreCheckedBeforeDecoding) {
+  // A point cloud of 2^31 - 1 points in 15 bytes.
+  std::string cloud = DracoHeader(2, 3, /*POINT_CLOUD*/ 0, 0);
+  const int32_t points = 0x7fffffff;
+  cloud.append(reinterpret_cast<const char*>(&points), 4);
+  EXPECT_THAT(DecodePositionsDraco(cloud),
+              StatusIs(kExhausted, HasSubstr("2147483647 points")));
+  // A sequential mesh of one face and 2^32 - 1 points.
+  const std::string sequential = DracoHeader(2, 2, /*TRIANGULAR_MESH*/ 1, 0) +
+                                 Varint(1) + Varint(0xffffffffu) + '\1';
+  EXPECT_THAT(DecodeMeshDraco(sequential),
+              StatusIs(kExhausted, HasSubstr("4294967295 points")));
+  // An edgebreaker mesh of 3 vertices and 10^9 faces.
+  const std::string edgebreaker = DracoHeader(2, 2, 1, /*EDGEBREAKER*/ 1) +
+                                  '\0' + Varint(3) + Varint(1'000'000'000);
+  EXPECT_THAT(DecodeMeshDraco(edgebreaker),
+              StatusIs(kExhausted, HasSubstr("1000000000 faces")));
+  // Cut inside the counts: a clear error, not a limit.
+  EXPECT_THAT(DecodeMeshDraco(sequential.substr(0, 12)),
+              StatusIs(absl::StatusCode::kInvalidArgument));
+}
+
+TEST(ReadLimitsTest, DracoAtTheLimitDecodesAndOneOverIsRefused) {
+  const Mesh mesh = QuadTestMesh();
+  absl::StatusOr<std::string> bytes = EncodeMeshDraco(mesh, {0, 5});
+  ASSERT_OK(bytes.status());
+  ReadLimits limits;
+  limits.max_vertices = mesh.num_vertices();
+  absl::StatusOr<Mesh> back = DecodeMeshDraco(*bytes, limits);
+  ASSERT_OK(back.status());
+  EXPECT_EQ(back->num_vertices(), mesh.num_vertices());
+  limits.max_vertices = mesh.num_vertices() - 1;
+  EXPECT_THAT(DecodeMeshDraco(*bytes, limits), StatusIs(kExhausted));
+
+  absl::StatusOr<std::string> frame = EncodePositionsDraco(mesh.positions);
+  ASSERT_OK(frame.status());
+  EXPECT_OK(DecodePositionsDraco(*frame, mesh.num_vertices()).status());
+  // A wrong count stays a wrong count, whatever the limits.
+  EXPECT_THAT(
+      DecodePositionsDraco(*frame, 3, limits),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("expected 3")));
+  EXPECT_THAT(DecodePositionsDraco(*frame, -1, limits), StatusIs(kExhausted));
+}
+
+TEST(ReadLimitsTest, PlyAndOffHeadersAreCheckedBeforeOpenMeshReads) {
+  const std::string dir = TempDir("headers");
+  const std::string ply = dir + "/bomb.ply";
+  WriteBytes(ply,
+             "ply\nformat binary_little_endian 1.0\n"
+             "comment element vertex 3 (a comment is not an element)\n"
+             "element vertex 2000000000\nproperty float x\nproperty float y\n"
+             "property float z\nelement face 0\n"
+             "property list uchar int vertex_indices\nend_header\n");
+  EXPECT_THAT(ReadMesh(ply), StatusIs(kExhausted, HasSubstr(ply)));
+  EXPECT_THAT(ReadMesh(ply),
+              StatusIs(kExhausted, HasSubstr("2000000000 vertices")));
+  const std::string off = dir + "/bomb.off";
+  WriteBytes(off,
+             "OFF\n# counts follow\n3 2000000000 0\n0 0 0\n1 0 0\n0 1 0\n");
+  EXPECT_THAT(ReadMesh(off),
+              StatusIs(kExhausted, HasSubstr("2000000000 faces")));
+  // The same files with honest counts read.
+  const std::string good = dir + "/good.off";
+  WriteBytes(good, "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  EXPECT_OK(ReadMesh(good).status());
+}
+
+TEST(ReadLimitsTest, ObjCountsStopTheParse) {
+  const std::string text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\n";
+  ReadLimits limits;
+  limits.max_vertices = 3;
+  EXPECT_THAT(ParseObj(text, "x.obj", limits),
+              StatusIs(kExhausted, HasSubstr("x.obj:4: more than 3 vertices")));
+  limits.max_vertices = 4;
+  EXPECT_OK(ParseObj(text, "x.obj", limits).status());
+  limits.max_face_corners = 2;
+  EXPECT_THAT(ParseObj(text, "x.obj", limits),
+              StatusIs(kExhausted, HasSubstr("x.obj:5: face 0")));
+}
+
+// A .gltf whose one accessor (3 zero vertices, no buffer view) is the neutral
+// and every one of `targets` morph targets; `count` overrides its count.
+std::string SharedAccessorGltf(int targets, const std::string& count) {
+  std::string list;
+  for (int t = 0; t < targets; ++t) {
+    absl::StrAppend(&list, t ? "," : "", R"({"POSITION": 0})");
+  }
+  return absl::StrCat(
+      R"({"asset": {"version": "2.0"},
+ "accessors": [{"componentType": 5126, "count": )",
+      count, R"(, "type": "VEC3"}],
+ "meshes": [{"primitives": [{"attributes": {"POSITION": 0},
+                             "targets": [)",
+      list, R"(]}]}]})");
+}
+
+TEST(ReadLimitsTest, GltfAccessorCountsAndSharedTargetsAreBounded) {
+  const std::string dir = TempDir("gltf");
+  // An accessor without a buffer view is zeros of any declared count.
+  const std::string bomb = dir + "/bomb.gltf";
+  WriteBytes(bomb, SharedAccessorGltf(0, "1099511627776"));
+  EXPECT_THAT(ReadMesh(bomb),
+              StatusIs(kExhausted, HasSubstr("1099511627776 elements")));
+  // 1000 targets sharing one accessor of 3 vertices: 3003 vertices in all.
+  const std::string shared = dir + "/shared.gltf";
+  WriteBytes(shared, SharedAccessorGltf(1000, "3"));
+  ReadLimits limits;
+  limits.max_total_vertices = 3003;
+  absl::StatusOr<Rig> rig = ReadRig(shared, limits);
+  ASSERT_OK(rig.status());
+  EXPECT_EQ(rig->num_shapes(), 1000);
+  limits.max_total_vertices = 3002;
+  EXPECT_THAT(ReadRig(shared, limits),
+              StatusIs(kExhausted, HasSubstr("3003 vertices")));
+  limits.max_shapes = 999;
+  EXPECT_THAT(ReadRig(shared, limits),
+              StatusIs(kExhausted, HasSubstr("1000 morph targets")));
+}
+
+TEST(ReadLimitsTest, PointCacheHeaderAndFrameSequencesAreBounded) {
+  const std::string dir = TempDir("pc2");
+  // A header of 4,000,001 points and no frames: 32 bytes, consistent.
+  std::string header("POINTCACHE2", 12);
+  for (int32_t v : {1, 4'000'001}) {
+    header.append(reinterpret_cast<const char*>(&v), 4);
+  }
+  const float start = 0, rate = 1;
+  header.append(reinterpret_cast<const char*>(&start), 4);
+  header.append(reinterpret_cast<const char*>(&rate), 4);
+  const int32_t frames = 0;
+  header.append(reinterpret_cast<const char*>(&frames), 4);
+  WriteBytes(dir + "/wide.pc2", header);
+  EXPECT_THAT(ReadPointCache(dir + "/wide.pc2"),
+              StatusIs(kExhausted, HasSubstr("4000001 points")));
+
+  const Mesh mesh = QuadTestMesh();
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_OK(WriteMesh(absl::StrCat(dir, "/seq/f", i, ".obj"), mesh));
+  }
+  ReadLimits limits;
+  limits.max_frames = 2;
+  EXPECT_THAT(ReadFrames(dir + "/seq", -1, limits),
+              StatusIs(kExhausted, HasSubstr("3 frame files")));
+  EXPECT_THAT(ReadFrames(dir + "/seq/f%d.obj", -1, limits),
+              StatusIs(kExhausted));
+  limits.max_frames = 3;
+  limits.max_total_vertices = 3 * mesh.num_vertices() - 1;
+  EXPECT_THAT(ReadFrames(dir + "/seq", -1, limits), StatusIs(kExhausted));
+  limits.max_total_vertices = 3 * mesh.num_vertices();
+  EXPECT_OK(ReadFrames(dir + "/seq/f%d.obj", -1, limits).status());
+  // Widths of more than 2 digits are refused (a %999999999d would format
+  // a gigabyte per frame index).
+  EXPECT_THAT(ReadFrames(dir + "/seq/f%999d.obj"),
+              StatusIs(absl::StatusCode::kInvalidArgument));
+}
+
+TEST(ReadLimitsTest, FilesOverTheSizeLimitAreNotRead) {
+  const std::string dir = TempDir("size");
+  ASSERT_OK(WriteMesh(dir + "/m.obj", QuadTestMesh()));
+  ReadLimits limits;
+  limits.max_file_bytes = 16;
+  EXPECT_THAT(ReadMesh(dir + "/m.obj", limits),
+              StatusIs(kExhausted, HasSubstr("bytes, over the limit of 16")));
+}
+
+}  // namespace
+}  // namespace nfdt
