@@ -15,17 +15,19 @@ targets=("$@")
 [ ${#targets[@]} -eq 0 ] && targets=(draco obj openmesh gltf pc2)
 src=$(cd "$(dirname "$0")/../.." && pwd)
 flags="-fsanitize=address,undefined -fsanitize=fuzzer-no-link -fno-omit-frame-pointer -g"
+[ "$seconds" -ge 1 ] 2>/dev/null || { echo "SECONDS must be >= 1"; exit 2; }
+mkdir -p "$build"
 if [ ! -f "$build/build.ninja" ]; then
   CCACHE_BASEDIR=$src cmake -S "$src" -B "$build" -G Ninja \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang \
     -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_CXX_FLAGS="$flags" \
     -DCMAKE_C_FLAGS="$flags" -DNFDT_FUZZ=ON -DNFDT_BUILD_TESTS=OFF \
-    -DNFDT_BUILD_SERVICE=OFF >"$build.configure.log" 2>&1 ||
-    { echo "configure failed, see $build.configure.log"; exit 1; }
+    -DNFDT_BUILD_SERVICE=OFF >"$build/configure.log" 2>&1 ||
+    { echo "configure failed, see $build/configure.log"; exit 1; }
 fi
 CCACHE_BASEDIR=$src nice cmake --build "$build" -j2 \
-  --target "${targets[@]/#/nfdt_fuzz_}" >"$build.build.log" 2>&1 ||
-  { echo "build failed, see $build.build.log"; exit 1; }
+  --target "${targets[@]/#/nfdt_fuzz_}" >"$build/build.log" 2>&1 ||
+  { echo "build failed, see $build/build.log"; exit 1; }
 printf "%-9s %9s %9s %7s %7s %8s\n" target runs "runs/s" edges corpus crashes
 for t in "${targets[@]}"; do
   corpus="$build/corpus/$t"

@@ -126,8 +126,10 @@ absl::StatusOr<DeclaredCounts> PeekCounts(const std::string& bytes) {
   const absl::Status truncated =
       absl::InvalidArgumentError("Draco: buffer ends inside its header");
   DeclaredCounts counts;
-  counts.type = static_cast<draco::EncodedGeometryType>(header.encoder_type);
-  if (counts.type == draco::POINT_CLOUD) {
+  // The byte is compared before it becomes an enum: a value outside the
+  // enum's range would be undefined behaviour.
+  if (header.encoder_type == draco::POINT_CLOUD) {
+    counts.type = draco::POINT_CLOUD;
     // Sequential and kd-tree point clouds both start with an int32 count.
     int32_t points = 0;
     if (!buffer.Decode(&points)) return truncated;
@@ -138,11 +140,12 @@ absl::StatusOr<DeclaredCounts> PeekCounts(const std::string& bytes) {
     counts.points = points;
     return counts;
   }
-  if (counts.type != draco::TRIANGULAR_MESH) {
+  if (header.encoder_type != draco::TRIANGULAR_MESH) {
     return absl::InvalidArgumentError(
         absl::StrCat("Draco: unknown geometry type ",
                      static_cast<int>(header.encoder_type)));
   }
+  counts.type = draco::TRIANGULAR_MESH;
   uint32_t faces = 0, points = 0;
   if (header.encoder_method == draco::MESH_SEQUENTIAL_ENCODING) {
     const bool fixed = version < DRACO_BITSTREAM_VERSION(2, 2);
