@@ -1,6 +1,7 @@
 #include "core/io/draco_codec.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -217,6 +218,13 @@ absl::StatusOr<Positions> ExtractPositions(const draco::PointCloud& pc) {
     return absl::InvalidArgumentError(
         "Draco: decoded geometry has no 3-component POSITION attribute");
   }
+  // Draco decodes positions to float32, quantised or not.
+  if (att->data_type() != draco::DT_FLOAT32 ||
+      att->byte_stride() != 3 * sizeof(float)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "Draco: POSITION is of data type ", static_cast<int>(att->data_type()),
+        " with stride ", att->byte_stride(), ", expected float32 x 3"));
+  }
   const int n = static_cast<int>(pc.num_points());
   if (n <= 0) {
     return absl::InvalidArgumentError("Draco: decoded geometry has no points");
@@ -235,9 +243,14 @@ absl::StatusOr<Positions> ExtractPositions(const draco::PointCloud& pc) {
           absl::StrCat("Draco: point ", i, " refers to position value ",
                        vi.value(), " of ", att->size()));
     }
-    float xyz[3];
-    if (!att->ConvertValue<float, 3>(vi, xyz)) {
-      return absl::InvalidArgumentError("Draco: cannot convert positions");
+    // Read as stored, bounds-checked; ConvertValue would read the
+    // attribute's `normalized` flag, a bool a corrupt buffer can leave
+    // holding any byte (undefined behaviour, found by fuzzing).
+    std::array<float, 3> xyz;
+    if (!att->GetValue<float, 3>(vi, &xyz)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("Draco: position value ", vi.value(),
+                       " lies past the end of its buffer"));
     }
     for (int a = 0; a < 3; ++a) {
       if (!std::isfinite(xyz[a])) {

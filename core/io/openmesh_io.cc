@@ -102,27 +102,57 @@ std::vector<long> Integers(absl::string_view s, int n) {
   return out;
 }
 
+// A non-negative decimal count made of digits only, or -1.
+long Count(absl::string_view word) {
+  if (word.empty() || word.size() > 18) return -1;
+  long value = 0;
+  for (char c : word) {
+    if (c < '0' || c > '9') return -1;
+    value = value * 10 + (c - '0');
+  }
+  return value;
+}
+
 // PLY: the "element vertex N" and "element face N" lines of the text header
-// (which binary PLY files have too), up to end_header.
+// (which binary PLY files have too), up to end_header. OpenMesh reads the
+// header with stream extraction, which takes a count from wherever the next
+// token is (the next line, say) and trusts it; so every element line must
+// be exactly "element NAME COUNT", vertex and face at most once, or the file
+// is refused.
 absl::StatusOr<DeclaredCounts> PlyCounts(const std::string& bytes,
                                          const std::string& path) {
   DeclaredCounts counts;
   Lines lines(bytes);
   absl::string_view line;
+  int number = 0;
   while (lines.Next(&line)) {
+    ++number;
     line = Trim(line);
     if (line == "end_header") {
+      if (counts.vertices < 0) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(path, ": PLY header has no vertex element"));
+      }
       if (counts.faces < 0) counts.faces = 0;  // a point cloud
       return counts;
     }
-    if (!absl::StartsWith(line, "element ")) continue;
     std::vector<absl::string_view> words =
-        absl::StrSplit(line, ' ', absl::SkipEmpty());
-    if (words.size() != 3) continue;
-    const std::vector<long> n = Integers(words[2], 1);
-    if (n.empty()) continue;
-    if (words[1] == "vertex" && counts.vertices < 0) counts.vertices = n[0];
-    if (words[1] == "face" && counts.faces < 0) counts.faces = n[0];
+        absl::StrSplit(line, absl::ByAnyChar(" \t\v\f\r"), absl::SkipEmpty());
+    if (words.empty() || words[0] != "element") continue;
+    const long n = words.size() == 3 ? Count(words[2]) : -1;
+    if (n < 0) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          path, ": PLY header line ", number, " is not 'element NAME COUNT'"));
+    }
+    long* into = words[1] == "vertex" ? &counts.vertices
+                 : words[1] == "face" ? &counts.faces
+                                      : nullptr;
+    if (into == nullptr) continue;
+    if (*into >= 0) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          path, ": PLY header declares the ", words[1], " element twice"));
+    }
+    *into = n;
   }
   return absl::InvalidArgumentError(
       absl::StrCat(path, ": PLY header has no end_header line"));
