@@ -113,21 +113,62 @@ long Count(absl::string_view word) {
   return value;
 }
 
-// PLY: the "element vertex N" and "element face N" lines of the text header
-// (which binary PLY files have too), up to end_header. OpenMesh reads the
-// header with stream extraction, which takes a count from wherever the next
-// token is (the next line, say) and trusts it; so every element line must
-// be exactly "element NAME COUNT", vertex and face at most once, or the file
-// is refused.
+bool IsPlyType(absl::string_view t) {
+  for (const char* known :
+       {"char", "uchar", "short", "ushort", "int", "uint", "float", "double",
+        "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32",
+        "float64"}) {
+    if (t == known) return true;
+  }
+  return false;
+}
+
+// PLY: the text header (binary PLY files have one too) checked line by line
+// against the format's grammar, and its "element vertex N" and "element face
+// N" counts. OpenMesh's header parser loops forever or crashes on some
+// malformed headers and takes a count from wherever the next token is (the
+// next line, say), so anything outside the grammar is refused here:
+//   ply / format (ascii|binary_little_endian|binary_big_endian) 1.0 /
+//   comment ... / obj_info ... / element NAME COUNT / property TYPE NAME /
+//   property list TYPE TYPE NAME / end_header,
+// printable ASCII only, properties after an element, vertex and face once.
 absl::StatusOr<DeclaredCounts> PlyCounts(const std::string& bytes,
                                          const std::string& path) {
   DeclaredCounts counts;
   Lines lines(bytes);
   absl::string_view line;
   int number = 0;
+  bool in_element = false;
   while (lines.Next(&line)) {
     ++number;
     line = Trim(line);
+    const auto refuse = [&](const char* why) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, ": PLY header line ", number, " ", why));
+    };
+    for (char c : line) {
+      if (c < 0x20 && c != '\t') return refuse("holds a control character");
+      if (static_cast<unsigned char>(c) >= 0x7f) {
+        return refuse("holds a non-ASCII byte");
+      }
+    }
+    std::vector<absl::string_view> words =
+        absl::StrSplit(line, absl::ByAnyChar(" \t"), absl::SkipEmpty());
+    if (number == 1) {
+      if (line != "ply") return refuse("is not 'ply'");
+      continue;
+    }
+    if (number == 2) {
+      if (words.size() != 3 || words[0] != "format" ||
+          (words[1] != "ascii" && words[1] != "binary_little_endian" &&
+           words[1] != "binary_big_endian") ||
+          words[2] != "1.0") {
+        return refuse(
+            "is not 'format ascii|binary_little_endian|"
+            "binary_big_endian 1.0'");
+      }
+      continue;
+    }
     if (line == "end_header") {
       if (counts.vertices < 0) {
         return absl::InvalidArgumentError(
@@ -136,14 +177,25 @@ absl::StatusOr<DeclaredCounts> PlyCounts(const std::string& bytes,
       if (counts.faces < 0) counts.faces = 0;  // a point cloud
       return counts;
     }
-    std::vector<absl::string_view> words =
-        absl::StrSplit(line, absl::ByAnyChar(" \t\v\f\r"), absl::SkipEmpty());
-    if (words.empty() || words[0] != "element") continue;
-    const long n = words.size() == 3 ? Count(words[2]) : -1;
-    if (n < 0) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          path, ": PLY header line ", number, " is not 'element NAME COUNT'"));
+    if (words.empty() || words[0] == "comment" || words[0] == "obj_info") {
+      continue;
     }
+    if (words[0] == "property") {
+      const bool scalar = words.size() == 3 && IsPlyType(words[1]);
+      const bool list = words.size() == 5 && words[1] == "list" &&
+                        IsPlyType(words[2]) && IsPlyType(words[3]);
+      if (!scalar && !list) {
+        return refuse(
+            "is not 'property TYPE NAME' or 'property list TYPE "
+            "TYPE NAME'");
+      }
+      if (!in_element) return refuse("is a property outside an element");
+      continue;
+    }
+    if (words[0] != "element") return refuse("is not a PLY header line");
+    const long n = words.size() == 3 ? Count(words[2]) : -1;
+    if (n < 0) return refuse("is not 'element NAME COUNT'");
+    in_element = true;
     long* into = words[1] == "vertex" ? &counts.vertices
                  : words[1] == "face" ? &counts.faces
                                       : nullptr;
