@@ -87,21 +87,6 @@ absl::string_view Trim(absl::string_view s) {
   return s;
 }
 
-// Whitespace-separated integers of `s`, as many as parse (at most `n`).
-std::vector<long> Integers(absl::string_view s, int n) {
-  std::vector<long> out;
-  const std::string text(s);
-  const char* p = text.c_str();
-  while (static_cast<int>(out.size()) < n) {
-    char* end = nullptr;
-    const long value = std::strtol(p, &end, 10);
-    if (end == p) break;
-    out.push_back(value);
-    p = end;
-  }
-  return out;
-}
-
 // A non-negative decimal count made of digits only, or -1.
 long Count(absl::string_view word) {
   if (word.empty() || word.size() > 18) return -1;
@@ -210,42 +195,62 @@ absl::StatusOr<DeclaredCounts> PlyCounts(const std::string& bytes,
       absl::StrCat(path, ": PLY header has no end_header line"));
 }
 
-// OFF: the first non-comment line after the keyword ([ST][C][N][4][n]OFF)
-// holds "nv nf ne"; the counts may share the keyword's line.
+// True for the keywords of text OFF with 3D vertices: [ST][C][N][4]OFF.
+bool IsOffKeyword(absl::string_view word) {
+  if (absl::StartsWith(word, "ST")) word.remove_prefix(2);
+  for (char optional : {'C', 'N', '4'}) {
+    if (!word.empty() && word.front() == optional) word.remove_prefix(1);
+  }
+  return word == "OFF";
+}
+
+// OFF: the keyword on the first line, then "nv nf ne" on the same line or
+// the next. OpenMesh reads exactly that (a comment before the counts makes it
+// read none; a keyword it does not know, counts from elsewhere), so nothing
+// else is accepted: no comment before the counts, digits only, printable
+// ASCII, no binary OFF.
 absl::StatusOr<DeclaredCounts> OffCounts(const std::string& bytes,
                                          const std::string& path) {
-  DeclaredCounts counts;
   Lines lines(bytes);
   absl::string_view line;
-  bool seen_keyword = false;
-  while (lines.Next(&line)) {
+  std::vector<absl::string_view> words;
+  for (int number = 1; number <= 2 && lines.Next(&line); ++number) {
     line = Trim(line);
-    if (line.empty() || line[0] == '#') continue;
-    if (!seen_keyword) {
-      seen_keyword = true;
-      const size_t space = line.find_first_of(" \t");
-      const absl::string_view word = line.substr(0, space);
-      if (word.find("OFF") != absl::string_view::npos) {
-        if (word.find('n') != absl::string_view::npos ||
-            line.find("BINARY") != absl::string_view::npos) {
-          return absl::InvalidArgumentError(absl::StrCat(
-              path, ": ", word,
-              (line.find("BINARY") != absl::string_view::npos ? " BINARY" : ""),
-              " is not read; only text OFF with 3D vertices is"));
-        }
-        if (space == absl::string_view::npos) continue;  // counts next line
-        line = Trim(line.substr(space));
-        if (line.empty()) continue;
+    for (char c : line) {
+      if ((c < 0x20 && c != '\t') || static_cast<unsigned char>(c) >= 0x7f) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(path, ": OFF header line ", number,
+                         " holds a byte that is not "
+                         "printable ASCII"));
       }
     }
-    const std::vector<long> n = Integers(line, 2);
-    if (n.size() < 2) break;
-    counts.vertices = n[0];
-    counts.faces = n[1];
-    return counts;
+    std::vector<absl::string_view> these =
+        absl::StrSplit(line, absl::ByAnyChar(" \t"), absl::SkipEmpty());
+    if (number == 1) {
+      if (these.empty() || !IsOffKeyword(these[0])) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            path,
+            ": first line is not an OFF keyword ([ST][C][N][4]OFF; "
+            "nOFF and binary OFF are not read)"));
+      }
+      these.erase(these.begin());
+      if (these.empty()) continue;  // counts on the next line
+    }
+    words = these;
+    break;
   }
-  return absl::InvalidArgumentError(
-      absl::StrCat(path, ": OFF file has no vertex and face counts"));
+  DeclaredCounts counts;
+  if (words.size() == 3 && Count(words[2]) >= 0) {
+    counts.vertices = Count(words[0]);
+    counts.faces = Count(words[1]);
+  }
+  if (counts.vertices < 0 || counts.faces < 0) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        path,
+        ": OFF counts are not 'vertices faces edges' right after the "
+        "keyword"));
+  }
+  return counts;
 }
 
 // STL: a binary file is an 80-byte header, a uint32 triangle count and 50

@@ -113,10 +113,18 @@ TEST(ReadLimitsTest, PlyAndOffHeadersAreCheckedBeforeOpenMeshReads) {
   EXPECT_THAT(ReadMesh(ply),
               StatusIs(kExhausted, HasSubstr("2000000000 vertices")));
   const std::string off = dir + "/bomb.off";
-  WriteBytes(off,
-             "OFF\n# counts follow\n3 2000000000 0\n0 0 0\n1 0 0\n0 1 0\n");
+  WriteBytes(off, "OFF\n3 2000000000 0\n0 0 0\n1 0 0\n0 1 0\n");
   EXPECT_THAT(ReadMesh(off),
               StatusIs(kExhausted, HasSubstr("2000000000 faces")));
+  // OpenMesh reads no counts past a comment (nor a PLY count from the next
+  // line): such headers are refused rather than guessed at.
+  WriteBytes(off,
+             "OFF\n# counts follow\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  EXPECT_THAT(ReadMesh(off), StatusIs(absl::StatusCode::kInvalidArgument,
+                                      HasSubstr("OFF counts")));
+  WriteBytes(ply, "ply\nformat ascii 1.0\nelement vertex\n3\nend_header\n");
+  EXPECT_THAT(ReadMesh(ply), StatusIs(absl::StatusCode::kInvalidArgument,
+                                      HasSubstr("line 3")));
   // The same files with honest counts read.
   const std::string good = dir + "/good.off";
   WriteBytes(good, "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
