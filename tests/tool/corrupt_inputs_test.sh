@@ -1,8 +1,8 @@
 #!/bin/bash
 # nfdt mesh info on the readers' regression inputs (fuzz/regressions: files
-# that crashed or exhausted memory before, or declare counts over the read
-# limits): each must fail cleanly, exit 1 with an "error: <path>:" line, not
-# crash or hang. A few seeds (fuzz/corpus: valid small files) must read,
+# that crashed, hung or exhausted memory before, or declare counts over the
+# read limits): each must fail cleanly, exit 1 with an "error: <path>:" line,
+# not crash or hang. A few seeds (fuzz/corpus: valid small files) must read,
 # exit 0, so the test sees the readers work at all.
 #   corrupt_inputs_test.sh NFDT_BINARY FUZZ_DIR
 set -u
@@ -48,15 +48,22 @@ expect() {
   fi
 }
 
-for target in draco obj gltf openmesh; do
-  for input in "$fuzz/regressions/$target"/*; do
-    [ -f "$input" ] && expect 1 "$(as_file "$target" "$input")"
-  done
+# One regression per reader path (fuzz_replay_* runs every one in-process;
+# each run of nfdt loads LibTorch, so this list stays short).
+for input in draco/cloud_declares_2147483647_points.drc \
+  draco/edgebreaker_declares_1e9_faces.drc \
+  draco/normalized_flag_byte_not_a_bool.drc \
+  gltf/accessor_declares_2pow40_zeros.gltf \
+  openmesh/ply_declares_2e9_vertices.ply openmesh/ply_header_openmesh_segv.ply \
+  openmesh/off_declares_1.5e9_vertices.off \
+  openmesh/off_keyword_suffix_openmesh_reserve.off; do
+  [ -f "$fuzz/regressions/$input" ] ||
+    { echo "FAIL: $input missing" >&2; failures=$((failures + 1)); continue; }
+  expect 1 "$(as_file "${input%%/*}" "$fuzz/regressions/$input")"
 done
-# One valid file per format (each run of nfdt loads LibTorch: keep it short).
-for seed in draco/mesh_14.drc draco/edgebreaker.drc obj/cube.obj \
-  gltf/rig.glb gltf/rig.gltf openmesh/cube.ply openmesh/cube.off \
-  openmesh/cube.stl; do
+# Valid files of each reader.
+for seed in draco/edgebreaker.drc obj/cube.obj gltf/rig.glb \
+  openmesh/cube.ply; do
   expect 0 "$(as_file "${seed%%/*}" "$fuzz/corpus/$seed")"
 done
 
