@@ -9,7 +9,7 @@
 // Every function returns a Status whose message starts with the file path.
 // Every reader is bounded by its ReadLimits (read_limits.h): counts a file
 // declares are checked before memory is allocated for them, and a count over
-// a limit is RESOURCE_EXHAUSTED. Readers are thread-safe.
+// a limit is RESOURCE_EXHAUSTED.
 #ifndef NFDT_CORE_IO_MESH_IO_H_
 #define NFDT_CORE_IO_MESH_IO_H_
 

@@ -1,11 +1,13 @@
 // Bounds that every reader and decoder of nfdt_io enforces on what its input
 // declares (vertex, face, shape and frame counts, file sizes), checked before
-// memory is allocated for it: a small hostile or corrupt file or message
-// cannot make the process allocate gigabytes, whatever the format.
+// memory is allocated for it: what a call allocates is bounded by these
+// limits (about 24 bytes per vertex counted), never by a count a hostile or
+// corrupt file or message claims.
 //
 // Exceeding a limit is RESOURCE_EXHAUSTED, with a message naming the file (or
-// field), the declared count and the limit. The defaults hold any studio head
-// or body rig and long shots; a service passes tighter ones.
+// field), the declared count and the limit. The defaults hold a studio head
+// or body rig and long shots (max_total_vertices allows about 6 GB); a
+// service passes tighter ones.
 //
 //   ReadLimits limits;
 //   limits.max_vertices = server_options.max_vertices;
