@@ -139,6 +139,29 @@ absl::StatusOr<DeclaredCounts> PeekCounts(const std::string& bytes) {
           absl::StrCat("Draco: buffer declares ", points, " points"));
     }
     counts.points = points;
+    // Then the attribute descriptors, which fix the bytes per point Draco
+    // allocates (up to 255 components of 8 bytes): a frame holds exactly one
+    // attribute, POSITION, float32 x 3. Neither point cloud decoder reads
+    // anything before them.
+    uint8_t decoders = 0, att_type = 0, data_type = 0, components = 0;
+    uint32_t attributes = 0;
+    if (!buffer.Decode(&decoders) ||
+        !ReadCount(version < DRACO_BITSTREAM_VERSION(2, 0), &buffer,
+                   &attributes) ||
+        !buffer.Decode(&att_type) || !buffer.Decode(&data_type) ||
+        !buffer.Decode(&components)) {
+      return truncated;
+    }
+    if (decoders != 1 || attributes != 1 ||
+        att_type != draco::GeometryAttribute::POSITION ||
+        data_type != draco::DT_FLOAT32 || components != 3) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "Draco: a point cloud of positions holds one float32 x 3 POSITION "
+          "attribute; this one declares ",
+          decoders, " attribute decoders, ", attributes,
+          " attributes, the first of type ", att_type, ", data type ",
+          data_type, ", ", components, " components"));
+    }
     return counts;
   }
   if (header.encoder_type != draco::TRIANGULAR_MESH) {

@@ -34,7 +34,10 @@ struct DracoOptions {
 absl::StatusOr<std::string> EncodeMeshDraco(const Mesh& mesh,
                                             const DracoOptions& options = {});
 // Decodes a mesh buffer (sequential or edgebreaker) of at most
-// limits.max_vertices points and limits.max_faces triangles.
+// limits.max_vertices points and limits.max_faces triangles. A mesh's
+// attribute descriptors sit behind its connectivity, so they are not checked
+// before decoding: each point may carry up to 255 components of 8 bytes per
+// attribute the buffer declares (pass a max_vertices that allows for that).
 absl::StatusOr<Mesh> DecodeMeshDraco(const std::string& bytes,
                                      const ReadLimits& limits = {});
 
@@ -43,7 +46,9 @@ absl::StatusOr<Mesh> DecodeMeshDraco(const std::string& bytes,
 absl::StatusOr<std::string> EncodePositionsDraco(
     const Positions& positions, const DracoOptions& options = {});
 // `expected_vertices` >= 0 rejects a buffer with another count before
-// decoding it; any count is bounded by limits.max_vertices.
+// decoding it; any count is bounded by limits.max_vertices. The buffer must
+// declare exactly one attribute, POSITION, float32 x 3 (checked before
+// decoding, so the bytes per point are fixed).
 absl::StatusOr<Positions> DecodePositionsDraco(const std::string& bytes,
                                                int expected_vertices = -1,
                                                const ReadLimits& limits = {});

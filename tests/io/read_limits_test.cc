@@ -57,12 +57,23 @@ TEST(ReadLimitsTest, ValidateNamesTheLimit) {
 }
 
 TEST(ReadLimitsTest, DracoCountsAreCheckedBeforeDecoding) {
-  // A point cloud of 2^31 - 1 points in 15 bytes.
+  // A point cloud of 2^31 - 1 float32 x 3 positions in 22 bytes.
   std::string cloud = DracoHeader(2, 3, /*POINT_CLOUD*/ 0, 0);
   const int32_t points = 0x7fffffff;
   cloud.append(reinterpret_cast<const char*>(&points), 4);
-  EXPECT_THAT(DecodePositionsDraco(cloud),
+  // One attribute decoder of one attribute: POSITION, DT_FLOAT32, 3, not
+  // normalised, id 0.
+  const std::string positions("\x01\x01\x00\x09\x03\x00\x00", 7);
+  EXPECT_THAT(DecodePositionsDraco(cloud + positions),
               StatusIs(kExhausted, HasSubstr("2147483647 points")));
+  // Points of 255 float64 components (2 KB each) are not frames.
+  std::string wide = DracoHeader(2, 3, 0, 0);
+  const int32_t few = 1000;
+  wide.append(reinterpret_cast<const char*>(&few), 4);
+  wide += std::string("\x01\x01\x00\x0a\xff\x00\x00", 7);
+  EXPECT_THAT(DecodePositionsDraco(wide),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("255 components")));
   // A sequential mesh of one face and 2^32 - 1 points.
   const std::string sequential = DracoHeader(2, 2, /*TRIANGULAR_MESH*/ 1, 0) +
                                  Varint(1) + Varint(0xffffffffu) + '\1';
