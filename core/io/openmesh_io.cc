@@ -14,6 +14,7 @@
 // back at float precision (what the file held, rounded to float).
 // OpenMesh drops or splits non-manifold faces while reading; a file whose
 // vertex count changes that way is rejected rather than silently renumbered.
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -210,10 +211,12 @@ bool IsOffKeyword(absl::string_view word) {
 // else is accepted: no comment before the counts, digits only, printable
 // ASCII, no binary OFF.
 absl::StatusOr<DeclaredCounts> OffCounts(const std::string& bytes,
-                                         const std::string& path) {
+                                         const std::string& path,
+                                         int64_t max_integer) {
   Lines lines(bytes);
   absl::string_view line;
   std::vector<absl::string_view> words;
+  int counts_line = 0;
   for (int number = 1; number <= 2 && lines.Next(&line); ++number) {
     line = Trim(line);
     for (char c : line) {
@@ -237,6 +240,7 @@ absl::StatusOr<DeclaredCounts> OffCounts(const std::string& bytes,
       if (these.empty()) continue;  // counts on the next line
     }
     words = these;
+    counts_line = number;
     break;
   }
   DeclaredCounts counts;
@@ -249,6 +253,38 @@ absl::StatusOr<DeclaredCounts> OffCounts(const std::string& bytes,
         path,
         ": OFF counts are not 'vertices faces edges' right after the "
         "keyword"));
+  }
+  // OpenMesh reads the body with stream extraction and, once a read fails
+  // mid-file, goes on with whatever it has (pushing corners for a face size
+  // it never read: over 1 GiB), so the body must be numbers only, and no
+  // whole number may exceed what a vertex index or a face size can be.
+  Lines body(bytes);
+  absl::string_view rest;
+  int number = 0;
+  while (body.Next(&rest)) {
+    if (++number <= counts_line) continue;
+    for (absl::string_view word : absl::StrSplit(
+             rest, absl::ByAnyChar(" \t\r\v\f"), absl::SkipEmpty())) {
+      const std::string text(word.substr(0, 64));
+      char* end = nullptr;
+      std::strtod(text.c_str(), &end);
+      if (word.size() > 64 || end != text.c_str() + text.size()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(path, ":", number, ": '", word.substr(0, 30),
+                         "' is not a number (an OFF body holds only numbers)"));
+      }
+      if (word.front() == '-' || word.front() == '+') word.remove_prefix(1);
+      if (word.find_first_not_of("0123456789") != absl::string_view::npos) {
+        continue;
+      }
+      const long n = Count(word);
+      if (n < 0 || n > max_integer) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            path, ":", number, ": the whole number ", word.substr(0, 30),
+            " is larger than any vertex index or face size allowed (",
+            max_integer, ")"));
+      }
+    }
   }
   return counts;
 }
@@ -277,7 +313,9 @@ absl::StatusOr<DeclaredCounts> CheckDeclaredCounts(const std::string& bytes,
   if (ext == "ply") {
     NFDT_ASSIGN_OR_RETURN(counts, PlyCounts(bytes, path));
   } else if (ext == "off") {
-    NFDT_ASSIGN_OR_RETURN(counts, OffCounts(bytes, path));
+    NFDT_ASSIGN_OR_RETURN(counts, OffCounts(bytes, path,
+                                            std::max(limits.max_vertices,
+                                                     limits.max_face_corners)));
   } else {
     counts = StlCounts(bytes);
   }
