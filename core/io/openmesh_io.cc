@@ -205,11 +205,11 @@ bool IsOffKeyword(absl::string_view word) {
   return word == "OFF";
 }
 
-// OFF: the keyword on the first line, then "nv nf ne" on the same line or
-// the next. OpenMesh reads exactly that (a comment before the counts makes it
-// read none; a keyword it does not know, counts from elsewhere), so nothing
-// else is accepted: no comment before the counts, digits only, printable
-// ASCII, no binary OFF.
+// OFF: the keyword alone on the first line, then "nv nf ne" on the next.
+// OpenMesh reads exactly that (a comment before the counts makes it read
+// none; counts on the keyword's line, or a keyword it does not know, and it
+// takes counts from elsewhere), so nothing else is accepted: digits only,
+// printable ASCII, no binary OFF.
 absl::StatusOr<DeclaredCounts> OffCounts(const std::string& bytes,
                                          const std::string& path,
                                          int64_t max_integer) {
@@ -236,8 +236,13 @@ absl::StatusOr<DeclaredCounts> OffCounts(const std::string& bytes,
             ": first line is not an OFF keyword ([ST][C][N][4]OFF; "
             "nOFF and binary OFF are not read)"));
       }
-      these.erase(these.begin());
-      if (these.empty()) continue;  // counts on the next line
+      if (these.size() > 1) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            path,
+            ": the OFF keyword must be alone on the first line (OpenMesh "
+            "reads the counts from the next line only)"));
+      }
+      continue;
     }
     words = these;
     counts_line = number;
@@ -331,6 +336,15 @@ absl::StatusOr<DeclaredCounts> CheckDeclaredCounts(const std::string& bytes,
       CheckLimit(path, counts.vertices, vertex_limit, "vertices"));
   NFDT_RETURN_IF_ERROR(CheckLimit(path, counts.faces, limits.max_faces,
                                   ext == "stl" ? "triangles" : "faces"));
+  // A text vertex takes at least 6 bytes ("0 0 0\n"), a face at least 8
+  // ("3 0 1 2\n"); OpenMesh loops over declared counts its body lacks.
+  if (ext == "off" && static_cast<double>(bytes.size()) <
+                          6.0 * counts.vertices + 8.0 * counts.faces) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        path, ": ", bytes.size(), " bytes cannot hold the ", counts.vertices,
+        " vertices and ", counts.faces, " faces the OFF header declares"));
+  }
+
   return counts;
 }
 
