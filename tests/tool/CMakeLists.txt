@@ -10,3 +10,8 @@ add_test(NAME tool_template_check
   COMMAND ${NFDT_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/template_check_test.sh
           $<TARGET_FILE:nfdt> ${CMAKE_SOURCE_DIR}/models/default.nfdt)
 set_tests_properties(tool_template_check PROPERTIES LABELS tool)
+# Crafted and corrupt mesh files are refused quickly with the file named.
+add_test(NAME tool_corrupt_inputs
+  COMMAND ${NFDT_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/corrupt_inputs_test.sh
+          $<TARGET_FILE:nfdt> ${CMAKE_SOURCE_DIR}/fuzz)
+set_tests_properties(tool_corrupt_inputs PROPERTIES LABELS tool)
