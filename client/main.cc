@@ -22,6 +22,7 @@
 #include "core/base/flags.h"
 #include "core/base/progress.h"
 #include "core/geometry/correspondence.h"
+#include "core/geometry/template_match.h"
 #include "core/io/mesh_io.h"
 
 namespace {
@@ -245,6 +246,15 @@ absl::Status ParseRange(const std::string& text, int64_t* a, int64_t* b) {
   return absl::OkStatus();
 }
 
+// The template neutral frames were authored against: a rig or a mesh.
+absl::StatusOr<nfdt::Mesh> ReadTemplateNeutral(const std::string& path) {
+  absl::StatusOr<nfdt::Rig> rig = nfdt::ReadRig(path);
+  if (rig.ok()) return rig->neutral;
+  absl::StatusOr<nfdt::Mesh> mesh = nfdt::ReadMesh(path);
+  if (mesh.ok()) return mesh;
+  return rig.status();
+}
+
 int RetargetCmd(const std::vector<std::string>& args) {
   nfdt::FlagSet flags(
       "nfdt-client retarget",
@@ -252,11 +262,20 @@ int RetargetCmd(const std::vector<std::string>& args) {
       "(0-based) is written to OUT/frame_<i, 6 digits>.<format>, atomically.");
   Common common;
   TargetUnits units;
-  std::string target, frames_input, out, range, format = "obj", label;
-  bool resume = false, quiet = false;
+  std::string target, frames_input, out, range, format = "obj", label,
+                                                template_path;
+  bool resume = false, quiet = false, map_template = false;
   int streams = 1;
   common.Declare(flags);
   flags.String("target", &target, "target neutral mesh", true);
+  flags.String("template", &template_path,
+               "the template neutral (rig or mesh) the frames were authored "
+               "against, checked against the server model's (default: a "
+               ".glb frames file's own neutral)");
+  flags.Bool("map-template", &map_template,
+             "frames authored against another neutral of the model's "
+             "topology: move them onto the model's template (frame - given "
+             "neutral + model neutral) instead of refusing");
   units.Declare(flags);
   flags.String("frames", &frames_input,
                "template frames: folder of OBJ/PLY, printf pattern, .pc2 or "
@@ -343,6 +362,39 @@ int RetargetCmd(const std::vector<std::string>& args) {
   }
   auto client = common.Connect();
   if (!client.ok()) return Fail(client.status());
+  if (template_path.empty() && nfdt::FileExtension(frames_input) == "glb")
+    template_path = frames_input;
+  if (!template_path.empty()) {
+    absl::StatusOr<nfdt::Mesh> given = ReadTemplateNeutral(template_path);
+    if (!given.ok()) return Fail(given.status());
+    auto info = (*client)->GetInfo(/*include_template_neutral=*/true);
+    if (!info.ok()) return Fail(info.status());
+    // The neutral comes back triangulated by Draco: the topology is the
+    // hash GetInfo names, the positions are compared vertex by vertex.
+    nfdt::Mesh own = info->template_neutral;
+    absl::Status match;
+    if (nfdt::TopologyHash(given->num_vertices(), given->faces) !=
+        info->template_topology) {
+      match = absl::FailedPreconditionError(
+          absl::StrCat(template_path,
+                       ": template neutral is not the topology of the "
+                       "server's model's template (",
+                       given->num_vertices(), " vertices, ",
+                       info->template_vertices, " in the model's)"));
+    } else {
+      own.faces = given->faces;
+      match = nfdt::CheckTemplateMatches(own, "the server's model", *given,
+                                         template_path);
+    }
+    if (!match.ok()) {
+      if (!map_template || own.num_vertices() != given->num_vertices())
+        return Fail(match);
+      auto mapped =
+          nfdt::MapFramesToTemplate(*frames, given->positions, own.positions);
+      if (!mapped.ok()) return Fail(mapped.status());
+      *frames = *std::move(mapped);
+    }
+  }
   auto summary = (*client)->Retarget(job);
   if (!quiet && isatty(fileno(stderr))) std::cerr << "\n";
   if (!summary.ok()) return Fail(summary.status());

@@ -19,11 +19,11 @@ mkdir -p "$RUN" "$ROOT/models"
   --out "$RUN/dataset" --threads 2 --quiet
 
 "$NFDT" train --dataset "$RUN/dataset" --template-rig "$RUN/world/template/rig" \
-  --out "$ROOT/models/default.nfdt" --checkpoint "$RUN/default.ckpt" --resume \
+  --out "$ROOT/models/default.nfdt" --checkpoint "$RUN/default-s15.ckpt" --resume \
   --log "$ROOT/models/default.csv" --plot "$ROOT/models/default.png" \
   --width 64 --blocks 3 --heads 4 --mlp-ratio 2 --attention induced --inducing 64 --delta-skip --correction-gate 0.3 --position-bands 6 --linear-map --identity-code \
   --vertex-codes --identity-rank 48 --weight-average 0.999 \
-  --identity-prior 64 --identity-prior-ridge 0.01 \
+  --identity-prior 64 --identity-prior-ridge 0.01 --prior-input \
   --vertex-subset 384 --batch 8 --epochs 120 --samples-per-epoch 1024 \
   --consensus-fraction 0.75 --prompt-sheet "$RUN/world/database/prompts.json" \
   --lr 3e-4 --final-lr 0.05 --warmup 100 --validation-samples 48 \

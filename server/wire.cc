@@ -52,7 +52,14 @@ absl::StatusOr<Mesh> DecodeNeutral(const std::string& draco, int max_vertices,
   if (draco.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(field, " is empty"));
   }
-  absl::StatusOr<Mesh> mesh = DecodeMeshDraco(draco);
+  // The vertex limit is checked on the header, before Draco allocates; its
+  // attributes may still take up to 255 x 8 bytes per point each
+  // (draco_codec.h), bounded by the message size limit the buffer passed.
+  ReadLimits limits;
+  limits.max_vertices = max_vertices;
+  limits.max_faces =
+      std::max<int64_t>(limits.max_faces, 4 * int64_t{max_vertices});
+  absl::StatusOr<Mesh> mesh = DecodeMeshDraco(draco, limits);
   if (!mesh.ok()) {
     // A count over core/io's read limits stays RESOURCE_EXHAUSTED.
     return absl::Status(

@@ -225,9 +225,6 @@ absl::StatusOr<DeclaredCounts> CheckDeclaredCounts(
                                   limits.max_vertices, "points"));
   NFDT_RETURN_IF_ERROR(CheckLimit("Draco: buffer declares", counts.faces,
                                   limits.max_faces, "faces"));
-  // Edgebreaker meshes may carry up to 3 points per face.
-  NFDT_RETURN_IF_ERROR(CheckLimit("Draco: buffer declares", counts.faces * 3,
-                                  limits.max_vertices * 3, "face corners"));
   return counts;
 }
 

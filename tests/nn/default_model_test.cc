@@ -19,30 +19,51 @@ namespace nfdt {
 namespace {
 
 // A regression guard for the shipped artefact, not the quality target. The
-// model recipes/default_model.sh trains (session 14: the identity prior with
-// the network correcting it, on the session-14 world) measures 0.684
-// (static) and 0.617 (sequences) times delta transfer's mean error on this
-// held-out subject; pooled over all 20 held-out subjects it is 0.70x and
-// 0.60x, but the ratio varies per subject, and one subject keeps the test
-// fast. On the session-13 world the session-12 model (the network alone)
-// measured 0.929 / 0.907 here, so a model file without its prior, or a
-// broken or mismatched one, lands above this bound; the session-13 model,
-// trained on the older world, measures 0.758 / 0.699 on this one.
+// model recipes/default_model.sh trains (session 15: the identity prior with
+// the network, which also reads the prior's prediction, correcting it)
+// measures 0.681 (static) and 0.615 (sequences) times delta transfer's mean
+// error on this held-out (validation) subject, and 0.976 times its own
+// prior alone (static and sequences pooled); the ratios vary per subject,
+// and one subject keeps the test fast. README.md has the test worlds. On the
+// session-13 world the session-12 model (the network alone) measured 0.929 /
+// 0.907 here, so a model file without its prior, or a broken or mismatched one,
+// lands above this bound; the session-13 model, trained on the older world,
+// measures 0.758 / 0.699 on this one.
 constexpr double kMaxRatioToDelta = 0.85;
+
+// The network earns its place: on the held-out person of this test the
+// shipped model (prior plus network) must beat its own identity prior alone
+// by this factor, pooled over static expressions and sequences (measured
+// 0.976; the session-14 model's network did not help: 1.008 / 1.012 of
+// its prior on static / sequences of 4 validation people). A model
+// whose network output is zeroed is the prior (ratio 1) and fails; the
+// test shows that by running the prior-only output through the same check.
+constexpr double kMaxRatioToPrior = 0.99;
 
 struct KindErrors {
   std::vector<Eigen::VectorXd> nfdt, delta;
 };
 
-// models/default.nfdt on the CPU, every core.
-absl::StatusOr<std::unique_ptr<Engine>> LoadDefaultModel() {
+// models/default.nfdt on the CPU, every core; `output` picks the model as
+// trained or its identity prior alone.
+absl::StatusOr<std::unique_ptr<Engine>> LoadDefaultModel(
+    EngineOptions::Output output = EngineOptions::Output::kModel) {
   const std::string path =
       std::string(NFDT_SOURCE_DIR) + "/models/default.nfdt";
   if (!std::filesystem::exists(path))
     return absl::NotFoundError(path + " is missing");
   EngineOptions engine_options;
   engine_options.threads = 0;
+  engine_options.output = output;
   return Engine::Load(path, engine_options);
+}
+
+// The guard of kMaxRatioToPrior: `model` and `prior` are per-frame errors
+// of the same frames.
+bool NetworkEarnsItsPlace(const std::vector<Eigen::VectorXd>& model,
+                          const std::vector<Eigen::VectorXd>& prior) {
+  return SummarizeErrors(model).mean_mm <
+         kMaxRatioToPrior * SummarizeErrors(prior).mean_mm;
 }
 
 // Adds the model's and delta transfer's per-frame errors on one target:
@@ -67,6 +88,9 @@ absl::Status AddErrors(Engine& engine, const Positions& template_neutral,
 
 TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
   ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine, LoadDefaultModel());
+  ASSERT_OK_AND_ASSIGN(
+      std::unique_ptr<Engine> prior_only,
+      LoadDefaultModel(EngineOptions::Output::kIdentityPriorOnly));
 
   synth::WorldOptions o;  // the default world: seed 1, lo resolution
   o.eval_subjects = 1;
@@ -77,6 +101,7 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
       << "the default model was trained on another template";
 
   std::map<std::string, KindErrors> by_kind;
+  KindErrors model_and_delta, prior_and_delta;  // static and sequence pooled
   for (int i = 0; i < static_cast<int>(world.eval_cases().size()); ++i) {
     const synth::EvalCaseSpec& spec = world.eval_cases()[i];
     if (spec.kind != "static" && spec.kind != "sequence") continue;
@@ -84,7 +109,26 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
     ASSERT_OK(AddErrors(*engine, rig.neutral.positions, c.target_neutral,
                         c.template_frames, c.ground_truth,
                         &by_kind[spec.kind]));
+    ASSERT_OK(AddErrors(*prior_only, rig.neutral.positions, c.target_neutral,
+                        c.template_frames, c.ground_truth, &prior_and_delta));
   }
+  for (const auto& [kind, k] : by_kind) {
+    model_and_delta.nfdt.insert(model_and_delta.nfdt.end(), k.nfdt.begin(),
+                                k.nfdt.end());
+  }
+  const ErrorStats model = SummarizeErrors(model_and_delta.nfdt),
+                   prior = SummarizeErrors(prior_and_delta.nfdt);
+  std::printf(
+      "default model, static + sequence: nfdt %.4f mm, its prior "
+      "alone %.4f mm, ratio %.3f (bound %.3f)\n",
+      model.mean_mm, prior.mean_mm, model.mean_mm / prior.mean_mm,
+      kMaxRatioToPrior);
+  EXPECT_TRUE(NetworkEarnsItsPlace(model_and_delta.nfdt, prior_and_delta.nfdt))
+      << "the network does not earn its place over the identity prior";
+  // The same check on the model with its network zeroed (the prior alone)
+  // fails: the guard cannot pass without the network.
+  EXPECT_FALSE(
+      NetworkEarnsItsPlace(prior_and_delta.nfdt, prior_and_delta.nfdt));
   ASSERT_EQ(by_kind.size(), 2u);
   for (const auto& [kind, k] : by_kind) {
     const ErrorStats n = SummarizeErrors(k.nfdt), d = SummarizeErrors(k.delta);
@@ -97,11 +141,11 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
 
 // The paper's protocol (`nfdt eval --dataset`): held-out subjects' database
 // expressions through datagen's projection give the template frames T*; the
-// truth is the captured expression. On all 20 held-out subjects the model
-// measures 0.92x (static) and 0.95x (sequences) delta transfer's mean error
-// there; this pools the first 6 (measured 0.965). A person's own T* already
-// carries the part of their way of moving that the template's shapes can
-// imitate, and the identity prior (fitted with the template's own
+// truth is the captured expression. This pools the first 6 held-out
+// subjects: the session-15 model measures 0.867 (the session-14 model
+// 0.965; on all 20 it measured 0.92x static and 0.95x sequences). A person's
+// own T* already carries the part of their way of moving that the template's
+// shapes can imitate, and the identity prior (fitted with the template's own
 // performance as template side, what a studio feeds the model) adds that
 // part again; the network, trained with own T* on a quarter of the samples,
 // takes most of it back. models/README.md has every figure. Delta transfer

@@ -633,6 +633,52 @@ TEST_F(ServiceTest, RefusesCallsWithoutTheRightToken) {
   EXPECT_THAT(server.Log(), ::testing::Not(HasSubstr("s3cret")));
 }
 
+TEST_F(ServiceTest, ClientRefusesFramesOfAnotherTemplateUnlessMapped) {
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_, {}));
+  ASSERT_OK(server.WaitServing());
+  // The model's own template passes; a neutral 0.5 mm off is refused with
+  // the distance, exit 1, and --map-template moves the frames onto the
+  // model's template: the same output as frames authored against it.
+  const std::string own = Dir("template_own") + "/neutral.obj";
+  ASSERT_OK(WriteMesh(own, world_->template_rig.neutral));
+  Mesh moved = world_->template_rig.neutral;
+  moved.positions.col(2).array() += 0.5;
+  const std::string other = Dir("template_other") + "/neutral.obj";
+  ASSERT_OK(WriteMesh(other, moved));
+  const std::string shifted_frames = Dir("frames_other");
+  for (int f = 0; f < 3; ++f) {
+    Mesh frame = moved;
+    frame.positions = world_->frames[f];
+    frame.positions.col(2).array() += 0.5;
+    ASSERT_OK(
+        WriteMesh(absl::StrFormat("%s/f_%04d.obj", shifted_frames, f), frame));
+  }
+  const std::string a = Dir("tmpl_own_out"), b = Dir("tmpl_mapped_out");
+  ASSERT_EQ(Client({"retarget", "--server", server.address(), "--target",
+                    Target(), "--frames", Frames(), "--range", "0-2",
+                    "--template", own, "--out", a, "--quiet"}),
+            0);
+  std::string err;
+  EXPECT_EQ(Client({"retarget", "--server", server.address(), "--target",
+                    Target(), "--frames", shifted_frames, "--template", other,
+                    "--out", Dir("tmpl_refused"), "--quiet"},
+                   nullptr, &err),
+            1);
+  EXPECT_THAT(err, HasSubstr("template neutral differs from the template "
+                             "the server's model was trained for by up to "
+                             "0.500 mm"));
+  ASSERT_EQ(Client({"retarget", "--server", server.address(), "--target",
+                    Target(), "--frames", shifted_frames, "--template", other,
+                    "--map-template", "--out", b, "--quiet"}),
+            0);
+  for (int f = 0; f < 3; ++f) {
+    ASSERT_OK_AND_ASSIGN(Mesh x, OutputFrame(a, f));
+    ASSERT_OK_AND_ASSIGN(Mesh y, OutputFrame(b, f));
+    EXPECT_LT(MaxDiff(x.positions, y.positions), 1e-3) << "frame " << f;
+  }
+}
+
 TEST_F(ServiceTest, ServesOverTlsWithATestCertificate) {
   const std::string tls = Dir("tls");
   const std::string openssl = absl::StrCat(

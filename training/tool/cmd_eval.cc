@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "core/base/files.h"
 #include "core/io/mesh_io.h"
@@ -51,9 +52,13 @@ void PrintWorldsTable(const WorldsSummary& w) {
                   r.note.c_str());
       continue;
     }
-    std::printf("%-9s %-21s %6d %9.3f %8.3f %8.3f %8.3f %8.3f %8.3f\n",
+    auto ratio = [](double x) {
+      return x > 0 ? absl::StrFormat("%8.3f", x) : std::string("       -");
+    };
+    std::printf("%-9s %-21s %6d %9.3f %8.3f %8.3f %8.3f %s %s\n",
                 r.method.c_str(), r.kind.c_str(), r.worlds, r.mean_mm, r.std_mm,
-                r.min_mm, r.max_mm, r.to_delta, r.to_dt);
+                r.min_mm, r.max_mm, ratio(r.to_delta).c_str(),
+                ratio(r.to_dt).c_str());
   }
 }
 
