@@ -246,15 +246,6 @@ absl::Status ParseRange(const std::string& text, int64_t* a, int64_t* b) {
   return absl::OkStatus();
 }
 
-// The template neutral frames were authored against: a rig or a mesh.
-absl::StatusOr<nfdt::Mesh> ReadTemplateNeutral(const std::string& path) {
-  absl::StatusOr<nfdt::Rig> rig = nfdt::ReadRig(path);
-  if (rig.ok()) return rig->neutral;
-  absl::StatusOr<nfdt::Mesh> mesh = nfdt::ReadMesh(path);
-  if (mesh.ok()) return mesh;
-  return rig.status();
-}
-
 int RetargetCmd(const std::vector<std::string>& args) {
   nfdt::FlagSet flags(
       "nfdt-client retarget",
@@ -365,7 +356,7 @@ int RetargetCmd(const std::vector<std::string>& args) {
   if (template_path.empty() && nfdt::FileExtension(frames_input) == "glb")
     template_path = frames_input;
   if (!template_path.empty()) {
-    absl::StatusOr<nfdt::Mesh> given = ReadTemplateNeutral(template_path);
+    absl::StatusOr<nfdt::Mesh> given = nfdt::ReadTemplateNeutral(template_path);
     if (!given.ok()) return Fail(given.status());
     auto info = (*client)->GetInfo(/*include_template_neutral=*/true);
     if (!info.ok()) return Fail(info.status());

@@ -211,6 +211,15 @@ absl::Status WriteMesh(const std::string& path, const Mesh& mesh) {
                    "' (expected obj, ply, off, stl, glb, gltf or drc)"));
 }
 
+absl::StatusOr<Mesh> ReadTemplateNeutral(const std::string& path,
+                                         const ReadLimits& limits) {
+  absl::StatusOr<Rig> rig = ReadRig(path, limits);
+  if (rig.ok()) return std::move(rig->neutral);
+  absl::StatusOr<Mesh> mesh = ReadMesh(path, limits);
+  if (mesh.ok()) return mesh;
+  return rig.status();
+}
+
 absl::StatusOr<Rig> ReadRig(const std::string& path, const ReadLimits& limits) {
   NFDT_RETURN_IF_ERROR(limits.Validate());
   std::error_code ec;

@@ -36,6 +36,11 @@ absl::Status WriteMesh(const std::string& path, const Mesh& mesh);
 // the offending file. At most limits.max_shapes shapes.
 absl::StatusOr<Rig> ReadRig(const std::string& path,
                             const ReadLimits& limits = {});
+// The neutral of a template given as a rig (GLB or folder, as ReadRig) or
+// as a single mesh file: what frames were authored against. The rig's
+// error when it is neither.
+absl::StatusOr<Mesh> ReadTemplateNeutral(const std::string& path,
+                                         const ReadLimits& limits = {});
 // Writes a GLB (path ends in .glb) or an OBJ folder (any other path).
 absl::Status WriteRig(const std::string& path, const Rig& rig);
 

@@ -24,14 +24,6 @@ namespace nfdt::tool {
 
 namespace {
 
-absl::StatusOr<Mesh> ReadTemplateNeutral(const std::string& path) {
-  absl::StatusOr<Rig> rig = ReadRig(path);
-  if (rig.ok()) return rig->neutral;
-  absl::StatusOr<Mesh> mesh = ReadMesh(path);
-  if (mesh.ok()) return mesh;
-  return rig.status();
-}
-
 absl::StatusOr<std::vector<int>> ParseFrames(const std::string& text,
                                              int count) {
   std::vector<int> frames;

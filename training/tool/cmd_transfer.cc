@@ -40,15 +40,6 @@ struct EngineFlags {
   }
 };
 
-// The template neutral the frames were authored against (a rig or a mesh).
-absl::StatusOr<Mesh> ReadTemplateNeutral(const std::string& path) {
-  absl::StatusOr<Rig> rig = ReadRig(path);
-  if (rig.ok()) return rig->neutral;
-  absl::StatusOr<Mesh> mesh = ReadMesh(path);
-  if (mesh.ok()) return mesh;
-  return rig.status();
-}
-
 // Frames authored against `given` (named `source`), ready for the engine:
 // refused when `given` is not the model's template, unless --map-template
 // moves them onto it (core/geometry/template_match.h).
