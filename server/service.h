@@ -61,8 +61,12 @@ struct ServerOptions {
   // `registration_queue` more waiting; frame decoding and stream starts run
   // on `decode_threads` with `decode_queue` waiting (a stream has at most one
   // frame decoding). A call arriving at a full queue gets UNAVAILABLE at once.
+  // nfdt-client sends the target neutral inline at every stream's start (any
+  // server can then take a stream over), so a job opening N streams at once
+  // puts N starts on the registration queue: its default lets max_streams
+  // starts wait (a repeat neutral is a cache hit once decoded).
   int registration_threads = 1;
-  int registration_queue = 4;
+  int registration_queue = 64;
   int decode_threads = 2;
   int decode_queue = 64;
 
