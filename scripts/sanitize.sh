@@ -9,6 +9,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$PWD}"
+# Debug info would put the checkout's path into ccache's key: clones at other
+# paths (CI's fresh clone) share objects without it.
+export CCACHE_NOHASHDIR=1
 build_dir="${NFDT_ASAN_BUILD_DIR:-build-asan}"
 flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
 if [[ ! -f "$build_dir/build.ninja" ]]; then
