@@ -6,10 +6,15 @@
 option(NFDT_FUZZ "Build libFuzzer targets (clang; sanitizers on everything)"
        OFF)
 
-set(NFDT_FUZZ_TARGETS draco obj openmesh gltf pc2)
+set(NFDT_FUZZ_TARGETS draco obj openmesh gltf pc2 model)
 foreach(target ${NFDT_FUZZ_TARGETS})
   add_executable(nfdt_fuzz_${target} ${target}_fuzz.cc)
-  target_link_libraries(nfdt_fuzz_${target} PRIVATE nfdt_io nfdt_base)
+  if(target STREQUAL "model")
+    # The model file's parser, without LibTorch (core/nn/CMakeLists.txt).
+    target_link_libraries(nfdt_fuzz_${target} PRIVATE nfdt_model_file)
+  else()
+    target_link_libraries(nfdt_fuzz_${target} PRIVATE nfdt_io nfdt_base)
+  endif()
   if(NFDT_FUZZ)
     target_link_options(nfdt_fuzz_${target} PRIVATE -fsanitize=fuzzer)
   else()
@@ -28,6 +33,6 @@ endforeach()
 if(NOT NFDT_FUZZ)
   find_package(draco REQUIRED)
   add_executable(nfdt_fuzz_make_seeds make_seeds.cc)
-  target_link_libraries(nfdt_fuzz_make_seeds PRIVATE nfdt_io nfdt_base
-                        draco::draco)
+  target_link_libraries(nfdt_fuzz_make_seeds PRIVATE nfdt_io nfdt_model_file
+                        nfdt_base draco::draco)
 endif()

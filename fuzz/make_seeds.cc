@@ -10,6 +10,7 @@
 #include "core/base/files.h"
 #include "core/io/draco_codec.h"
 #include "core/io/mesh_io.h"
+#include "core/nn/model_file.h"
 #include "draco/compression/encode.h"
 #include "draco/core/encoder_buffer.h"
 #include "draco/mesh/mesh.h"
@@ -55,6 +56,45 @@ bool WithSelector(const std::string& from, char selector,
   return Write(to, std::string(1, selector) + *bytes);
 }
 
+// Model files of `rig` with two small weights: without and with an identity
+// prior of rank 1 and a checkpoint entry. Each is written whole (selector 0)
+// and as its payload alone (selector 1: the harness adds header and checksum).
+bool WriteModelSeeds(const Rig& rig, const std::string& out) {
+  nn::ModelFile model;
+  model.template_rig = rig;
+  model.template_topology =
+      TopologyHash(rig.neutral.num_vertices(), rig.neutral.faces);
+  model.provenance.build = "seed";
+  model.provenance.epochs = 2;
+  model.provenance.notes = "nfdt_fuzz_make_seeds";
+  model.weights.push_back({"encoder.weight", {2, 3}, {1, 2, 3, 4, 5, 6}});
+  model.weights.push_back({"encoder.bias", {2}, {0.5f, -0.5f}});
+  nn::ModelFile with_prior = model;
+  with_prior.config.delta_skip = true;
+  with_prior.config.identity_prior = 1;
+  const int v = rig.neutral.num_vertices();
+  nn::IdentityPrior& prior = with_prior.prior;
+  prior.mean = Eigen::VectorXf::Zero(3 * v);
+  prior.directions = nn::RowMatrixF::Constant(1, 3 * v, 0.2f);
+  prior.sd = Eigen::VectorXf::Ones(1);
+  prior.maps = nn::RowMatrixF::Zero(v, 18);
+  prior.residual_mm2 = 0.25f;
+  with_prior.extra["epoch"] = "3";
+  bool ok = true;
+  for (const auto& [name, m] :
+       {std::pair<std::string, const nn::ModelFile*>{"plain", &model},
+        {"prior", &with_prior}}) {
+    const std::string file = nn::SerializeModelFile(*m);
+    ok &= Check(nn::ParseModelFile(file, name).status());
+    // Header: magic, version, payload size (20 bytes); checksum: 8 bytes.
+    const std::string payload = file.substr(20, file.size() - 28);
+    ok &= Write(out + "/model/" + name + ".nfdt", std::string(1, '\0') + file);
+    ok &= Write(out + "/model/" + name + "_payload.bin",
+                std::string(1, '\1') + payload);
+  }
+  return ok;
+}
+
 // A Draco buffer of `mesh` from Draco's own encoder with `method`.
 std::string DracoWith(const Mesh& mesh, int method, int bits) {
   draco::Mesh dmesh;
@@ -85,7 +125,7 @@ std::string DracoWith(const Mesh& mesh, int method, int bits) {
 
 int Run(const std::string& out) {
   const Mesh cube = Cube();
-  for (const char* t : {"draco", "obj", "openmesh", "gltf", "pc2"}) {
+  for (const char* t : {"draco", "obj", "openmesh", "gltf", "pc2", "model"}) {
     fs::create_directories(fs::path(out) / t);
   }
   const std::string tmp = (fs::path(out) / "tmp").string();
@@ -143,6 +183,16 @@ int Run(const std::string& out) {
   DracoFrameCodec codec(cube.positions, DracoOptions{});
   absl::StatusOr<std::string> frame = codec.Encode(rig.shapes[0].positions);
   ok &= Check(frame.status()) && Write(out + "/draco/frame.drc", *frame);
+  // Model files, of a rig small enough for the fuzzer's max_len.
+  Rig small;
+  small.neutral.positions.resize(4, 3);
+  small.neutral.positions << 0, 0, 0, 10, 0, 0, 0, 10, 0, 0, 0, 10;
+  small.neutral.faces.Add({0, 2, 1});
+  small.neutral.faces.Add({0, 1, 3});
+  small.neutral.faces.Add({0, 3, 2});
+  small.neutral.faces.Add({1, 2, 3});
+  small.shapes.push_back({"up", small.neutral.positions.array() + 1.0});
+  ok &= WriteModelSeeds(small, out);
   // PC2.
   ok &= Check(WritePointCache(out + "/pc2/two_frames.pc2",
                               {cube.positions, rig.shapes[1].positions}));

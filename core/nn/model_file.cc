@@ -1,6 +1,7 @@
 #include "core/nn/model_file.h"
 
 #include <cstring>
+#include <filesystem>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
@@ -155,12 +156,13 @@ absl::StatusOr<std::vector<int32_t>> GetInts(
 }
 
 // The identity prior's entries (ModelFile::prior), shapes checked against
-// the template's vertex count and the config's rank.
+// the template's vertex count and the config's rank before anything is
+// allocated for them (the config allows rank 1024: maps of 37 KB a vertex).
 absl::Status GetPrior(const std::map<std::string, Entry>& entries,
                       const std::string& source, int vertices, int rank,
                       IdentityPrior* prior) {
-  auto floats = [&](const std::string& name, int64_t rows, int64_t cols,
-                    float* out) -> absl::Status {
+  auto floats = [&](const std::string& name, int64_t rows,
+                    int64_t cols) -> absl::StatusOr<const Entry*> {
     auto it = entries.find(name);
     if (it == entries.end())
       return absl::DataLossError(absl::StrCat(source, ": missing entry '", name,
@@ -174,26 +176,45 @@ absl::Status GetPrior(const std::map<std::string, Entry>& entries,
       return absl::DataLossError(absl::StrCat(
           source, ": entry '", name, "' is not a float32 array of shape ", rows,
           cols > 0 ? absl::StrCat(" by ", cols) : std::string()));
-    std::memcpy(out, e.data.data(), e.data.size());
-    return absl::OkStatus();
+    return &e;
   };
-  prior->mean.resize(3 * vertices);
-  prior->directions.resize(rank, 3 * vertices);
-  prior->sd.resize(rank);
-  prior->maps.resize(vertices, (rank + 1) * 9);
-  NFDT_RETURN_IF_ERROR(
-      floats("prior/mean", 3 * vertices, 0, prior->mean.data()));
-  NFDT_RETURN_IF_ERROR(
-      floats("prior/directions", rank, 3 * vertices, prior->directions.data()));
-  NFDT_RETURN_IF_ERROR(floats("prior/sd", rank, 0, prior->sd.data()));
-  NFDT_RETURN_IF_ERROR(
-      floats("prior/maps", vertices, (rank + 1) * 9, prior->maps.data()));
-  NFDT_RETURN_IF_ERROR(
-      floats("prior/residual_mm2", 1, 0, &prior->residual_mm2));
+  const int64_t v = vertices, k = rank;
+  NFDT_ASSIGN_OR_RETURN(const Entry* mean, floats("prior/mean", 3 * v, 0));
+  NFDT_ASSIGN_OR_RETURN(const Entry* directions,
+                        floats("prior/directions", k, 3 * v));
+  NFDT_ASSIGN_OR_RETURN(const Entry* sd, floats("prior/sd", k, 0));
+  NFDT_ASSIGN_OR_RETURN(const Entry* maps,
+                        floats("prior/maps", v, (k + 1) * 9));
+  NFDT_ASSIGN_OR_RETURN(const Entry* residual,
+                        floats("prior/residual_mm2", 1, 0));
+  prior->mean.resize(3 * v);
+  prior->directions.resize(k, 3 * v);
+  prior->sd.resize(k);
+  prior->maps.resize(v, (k + 1) * 9);
+  std::memcpy(prior->mean.data(), mean->data.data(), mean->data.size());
+  std::memcpy(prior->directions.data(), directions->data.data(),
+              directions->data.size());
+  std::memcpy(prior->sd.data(), sd->data.data(), sd->data.size());
+  std::memcpy(prior->maps.data(), maps->data.data(), maps->data.size());
+  std::memcpy(&prior->residual_mm2, residual->data.data(), sizeof(float));
   absl::Status valid = prior->Validate(vertices, rank);
   if (!valid.ok())
     return absl::DataLossError(absl::StrCat(source, ": ", valid.message()));
   return absl::OkStatus();
+}
+
+// The bytes an array of `dims` elements of `element` bytes holds; false
+// when the product overflows (dims come from the file: 2^61 by 3 float64s
+// would wrap to 0 bytes and then be allocated).
+bool ArrayBytes(const std::vector<int64_t>& dims, uint64_t element,
+                uint64_t* bytes) {
+  uint64_t total = element;
+  for (int64_t d : dims) {
+    if (__builtin_mul_overflow(total, static_cast<uint64_t>(d), &total))
+      return false;
+  }
+  *bytes = total;
+  return true;
 }
 
 }  // namespace
@@ -284,10 +305,13 @@ absl::StatusOr<ModelFile> ParseModelFile(const std::string& bytes,
     return absl::FailedPreconditionError(
         absl::StrCat(source, ": model format version ", version,
                      ", this build reads version ", kModelFormatVersion));
-  if (bytes.size() != kHeaderBytes + payload_bytes + 8)
+  // Compared without adding to payload_bytes, which the file sets to any
+  // value: 2^64 - 8 would wrap the sum to a 20-byte file's size.
+  if (bytes.size() < kHeaderBytes + 8 ||
+      payload_bytes != bytes.size() - kHeaderBytes - 8)
     return absl::DataLossError(absl::StrCat(
         source, ": truncated or padded model file (", bytes.size(),
-        " bytes, header says ", kHeaderBytes + payload_bytes + 8, ")"));
+        " bytes, header says a payload of ", payload_bytes, " bytes)"));
   uint64_t stored_hash = 0;
   std::memcpy(&stored_hash, bytes.data() + kHeaderBytes + payload_bytes, 8);
   Hasher h;
@@ -316,14 +340,17 @@ absl::StatusOr<ModelFile> ParseModelFile(const std::string& bytes,
           absl::StrCat(source, ": malformed entry after '", name, "'"));
     e.kind = static_cast<Kind>(kind);
     if (kind != kText && kind != kBytes) {
-      uint64_t count = 1;
-      for (int64_t d : e.dims) count *= static_cast<uint64_t>(d);
-      const size_t element = kind == kFloat64 ? 8 : 4;
-      if (count * element != data_bytes)
-        return absl::DataLossError(
-            absl::StrCat(source, ": entry '", name, "' has ", data_bytes,
-                         " bytes, its shape needs ", count * element));
+      uint64_t shape_bytes = 0;
+      if (!ArrayBytes(e.dims, kind == kFloat64 ? 8 : 4, &shape_bytes) ||
+          shape_bytes != data_bytes)
+        return absl::DataLossError(absl::StrCat(
+            source, ": entry '", name, "' has ", data_bytes,
+            " bytes, which its shape (", absl::StrJoin(e.dims, " by "),
+            ") does not hold"));
     }
+    if (entries.count(name))
+      return absl::DataLossError(
+          absl::StrCat(source, ": entry '", name, "' appears twice"));
     if (name.rfind("weight/", 0) == 0) weight_order.push_back(name);
     entries[name] = std::move(e);
   }
@@ -432,6 +459,12 @@ absl::Status WriteModelFile(const std::string& path, const ModelFile& model) {
 
 absl::StatusOr<ModelFile> ReadModelFile(const std::string& path,
                                         uint64_t expected_template_topology) {
+  std::error_code ec;
+  const uintmax_t size = std::filesystem::file_size(path, ec);
+  if (!ec && size > static_cast<uintmax_t>(kMaxModelFileBytes))
+    return absl::ResourceExhaustedError(
+        absl::StrCat(path, ": ", size, " bytes, over the model file limit of ",
+                     kMaxModelFileBytes));
   NFDT_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(path));
   NFDT_ASSIGN_OR_RETURN(ModelFile model, ParseModelFile(bytes, path));
   if (expected_template_topology != 0 &&

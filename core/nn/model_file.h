@@ -25,6 +25,10 @@
 namespace nfdt::nn {
 
 inline constexpr uint32_t kModelFormatVersion = 1;
+// ReadModelFile refuses a larger file before reading it (RESOURCE_EXHAUSTED).
+// The default model is 5 MB; this holds a 1.7M-vertex template with 100
+// shapes (24 bytes a vertex and shape).
+inline constexpr int64_t kMaxModelFileBytes = int64_t{4} << 30;
 
 // A named float32 tensor (a network parameter), values row-major.
 struct WeightTensor {
@@ -61,7 +65,9 @@ std::string WeightsId(const std::vector<WeightTensor>& weights);
 std::string ModelId(const ModelFile& model);
 
 std::string SerializeModelFile(const ModelFile& model);
-// `source` names the file in error messages.
+// `source` names the file in error messages. Every size and count is checked
+// against the bytes present before it is allocated for: a call allocates at
+// most about three times bytes.size(), whatever the file declares.
 absl::StatusOr<ModelFile> ParseModelFile(const std::string& bytes,
                                          const std::string& source);
 

@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "core/base/files.h"
+#include "core/base/hash.h"
 #include "core/geometry/correspondence.h"
 #include "core/nn/engine.h"
 #include "core/nn/features.h"
@@ -235,6 +236,71 @@ TEST(ModelFileTest, RefusesTruncatedCorruptForeignAndOtherTemplate) {
               StatusIs(absl::StatusCode::kFailedPrecondition));
   EXPECT_THAT(Engine::Load(path + ".cut", {}),
               StatusIs(absl::StatusCode::kDataLoss));
+}
+
+// The model file's framing (model_file.h): header, payload, checksum.
+std::string WithFraming(const std::string& payload) {
+  std::string file = "NFDTMODL";
+  const uint32_t version = kModelFormatVersion;
+  const uint64_t size = payload.size();
+  file.append(reinterpret_cast<const char*>(&version), 4);
+  file.append(reinterpret_cast<const char*>(&size), 8);
+  file += payload;
+  Hasher h;
+  h.Add(payload);
+  const uint64_t digest = h.digest();
+  return file.append(reinterpret_cast<const char*>(&digest), 8);
+}
+
+// One payload entry of kind float64 and shape `dims`, holding `data`.
+std::string Float64Entry(const std::string& name,
+                         const std::vector<int64_t>& dims,
+                         const std::string& data) {
+  std::string e(1, '\2');
+  auto put = [&e](auto v) {
+    e.append(reinterpret_cast<const char*>(&v), sizeof(v));
+  };
+  put(static_cast<uint32_t>(name.size()));
+  e += name;
+  put(static_cast<uint32_t>(dims.size()));
+  for (int64_t d : dims) put(d);
+  put(static_cast<uint64_t>(data.size()));
+  return e + data;
+}
+
+// Sizes a file declares are checked against its bytes before they are used:
+// inputs that once crashed the reader or made it allocate for what the file
+// only claims (fuzz/regressions/model has them as files).
+TEST(ModelFileTest, RefusesSizesTheBytesDoNotHold) {
+  const Rig rig = TemplateRig(4);
+  const std::string path = TempPath("sizes.nfdt");
+  ASSERT_OK(WriteUntrainedModel(path, TinyConfig(), rig).status());
+  ASSERT_OK_AND_ASSIGN(std::string bytes, ReadFileToString(path));
+  const std::string payload = bytes.substr(20, bytes.size() - 28);
+  ASSERT_OK(ParseModelFile(WithFraming(payload), "framed"));
+
+  // A payload size of 2^64 - 8 in a 20-byte file wrapped the size check and
+  // the checksum read 2^64 bytes (SEGV).
+  std::string header = bytes.substr(0, 12);
+  const uint64_t wraps = ~uint64_t{0} - 7;
+  header.append(reinterpret_cast<const char*>(&wraps), 8);
+  EXPECT_THAT(ParseModelFile(header, "wraps"),
+              StatusIs(absl::StatusCode::kDataLoss, HasSubstr("truncated")));
+  // 2^60 by 2 float64 UVs in 0 bytes: the element count wrapped to 0 bytes
+  // and 2^61 doubles were allocated (bad_alloc).
+  EXPECT_THAT(ParseModelFile(WithFraming(payload + Float64Entry(
+                                             "template/uvs",
+                                             {int64_t{1} << 60, 2}, "")),
+                             "uvs"),
+              StatusIs(absl::StatusCode::kDataLoss, HasSubstr("does not hold")));
+  // An entry twice: the second silently replaced the first.
+  const std::string neutral = Float64Entry(
+      "template/neutral", {rig.neutral.num_vertices(), 3},
+      std::string(reinterpret_cast<const char*>(rig.neutral.positions.data()),
+                  rig.neutral.positions.size() * sizeof(double)));
+  EXPECT_THAT(ParseModelFile(WithFraming(payload + neutral), "twice"),
+              StatusIs(absl::StatusCode::kDataLoss,
+                       HasSubstr("'template/neutral' appears twice")));
 }
 
 TEST(ModelFileTest, EngineRefusesWeightsOfAnotherConfig) {
