@@ -18,6 +18,9 @@
 // with the primitives' vertices concatenated in order.
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
@@ -323,6 +326,86 @@ absl::Status CheckNoExternalFiles(const std::string& bytes,
   return absl::OkStatus();
 }
 
+// What tinygltf reads of a glTF's external buffers (images are not read,
+// tiny_gltf_impl.cc), through FsCallbacks: only files in the glTF's folder
+// (tinygltf would also look in the working directory; none for bytes from
+// memory), only regular files (a FIFO or device would block or never end),
+// each counted against what is left of limits.max_file_bytes, the glTF's
+// own bytes included, before it is read (tinygltf reads a whole file before
+// comparing it with the buffer's byteLength, and reads a file again for
+// every buffer that names it).
+class ExternalFiles {
+ public:
+  ExternalFiles(const std::string& gltf_path, const std::string& folder,
+                int64_t gltf_bytes, const ReadLimits& limits)
+      : gltf_path_(gltf_path),
+        folder_(folder),
+        read_(gltf_bytes),
+        limit_(limits.max_file_bytes) {}
+
+  tinygltf::FsCallbacks Callbacks() {
+    return {&Exists, &AsIs, &Read, &RefuseWrite, this};
+  }
+  // RESOURCE_EXHAUSTED once a file was refused for the limit; OK otherwise.
+  const absl::Status& status() const { return status_; }
+
+ private:
+  static bool Exists(const std::string& path, void* self) {
+    const std::string& folder = Self(self)->folder_;
+    std::error_code ec;
+    return !folder.empty() && path.compare(0, folder.size(), folder) == 0 &&
+           std::filesystem::exists(path, ec);
+  }
+  static std::string AsIs(const std::string& path, void*) { return path; }
+  static bool RefuseWrite(std::string* err, const std::string&,
+                          const std::vector<unsigned char>&, void*) {
+    *err = "nfdt does not write glTF side files";
+    return false;
+  }
+  static bool Read(std::vector<unsigned char>* out, std::string* err,
+                   const std::string& path, void* self_pointer) {
+    ExternalFiles* self = Self(self_pointer);
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+      *err = "not a regular file";
+      return false;
+    }
+    const uintmax_t size = std::filesystem::file_size(path, ec);
+    if (ec) {
+      *err = ec.message();
+      return false;
+    }
+    const int64_t total =
+        self->read_ + static_cast<int64_t>(std::min<uintmax_t>(
+                          size, std::numeric_limits<int64_t>::max() / 2));
+    absl::Status s = CheckLimit(
+        absl::StrCat(self->gltf_path_, " with its external file '", path, "'"),
+        total, self->limit_, "bytes");
+    if (!s.ok()) {
+      if (self->status_.ok()) self->status_ = s;
+      *err = std::string(s.message());
+      return false;
+    }
+    std::ifstream in(path, std::ios::binary);
+    out->resize(size);
+    in.read(reinterpret_cast<char*>(out->data()),
+            static_cast<std::streamsize>(size));
+    if (!in || in.gcount() != static_cast<std::streamsize>(size)) {
+      *err = "read failed";
+      return false;
+    }
+    self->read_ = total;
+    return true;
+  }
+  static ExternalFiles* Self(void* p) { return static_cast<ExternalFiles*>(p); }
+
+  const std::string gltf_path_;
+  const std::string folder_;
+  int64_t read_;  // bytes read so far, the glTF's own included
+  const int64_t limit_;
+  absl::Status status_;
+};
+
 }  // namespace
 
 absl::StatusOr<Rig> ParseGltfRig(const std::string& bytes,
@@ -344,6 +427,9 @@ absl::StatusOr<Rig> ParseGltfRig(const std::string& bytes,
   }
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(&SkipImage, nullptr);
+  ExternalFiles external(path, folder, static_cast<int64_t>(bytes.size()),
+                         limits);
+  loader.SetFsCallbacks(external.Callbacks());
   tinygltf::Model model;
   std::string err, warn;
   bool ok;
@@ -358,6 +444,7 @@ absl::StatusOr<Rig> ParseGltfRig(const std::string& bytes,
                                     folder);
   }
   if (!ok) {
+    if (!external.status().ok()) return external.status();
     return absl::InvalidArgumentError(
         absl::StrCat(path, ": not a readable glTF file: ", err));
   }

@@ -3,6 +3,8 @@
 // count) before anything is allocated for them, and inputs at a limit pass.
 #include "core/io/read_limits.h"
 
+#include <sys/stat.h>
+
 #include <cstring>
 #include <fstream>
 
@@ -192,6 +194,54 @@ TEST(ReadLimitsTest, GltfAccessorCountsAndSharedTargetsAreBounded) {
   limits.max_shapes = 999;
   EXPECT_THAT(ReadRig(shared, limits),
               StatusIs(kExhausted, HasSubstr("1000 morph targets")));
+}
+
+// A .gltf of one triangle whose positions (36 bytes) are in `bin`, named by
+// `buffers` buffers (each a copy of the first's reference).
+std::string ExternalBufferGltf(const std::string& bin, int buffers) {
+  std::string list;
+  for (int b = 0; b < buffers; ++b) {
+    absl::StrAppend(&list, b ? "," : "", R"({"uri": ")", bin,
+                    R"(", "byteLength": 36})");
+  }
+  return absl::StrCat(R"({"asset": {"version": "2.0"}, "buffers": [)", list,
+                      R"(],
+ "bufferViews": [{"buffer": 0, "byteLength": 36}],
+ "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3,
+                "type": "VEC3"}],
+ "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}]})");
+}
+
+TEST(ReadLimitsTest, GltfExternalBuffersCountTowardsTheFileLimit) {
+  const std::string dir = TempDir("gltf_external");
+  const float triangle[9] = {0, 0, 0, 10, 0, 0, 0, 10, 0};
+  WriteBytes(dir + "/tri.bin",
+             std::string(reinterpret_cast<const char*>(triangle), 36));
+  const std::string one = ExternalBufferGltf("tri.bin", 1);
+  WriteBytes(dir + "/one.gltf", one);
+  ASSERT_OK_AND_ASSIGN(Rig rig, ReadRig(dir + "/one.gltf"));
+  EXPECT_EQ(rig.neutral.num_vertices(), 3);
+  // The glTF and its buffer: one byte over.
+  ReadLimits limits;
+  limits.max_file_bytes = static_cast<int64_t>(one.size()) + 35;
+  EXPECT_THAT(ReadRig(dir + "/one.gltf", limits),
+              StatusIs(kExhausted, HasSubstr("tri.bin")));
+  limits.max_file_bytes += 1;
+  EXPECT_OK(ReadRig(dir + "/one.gltf", limits).status());
+  // A file named by 100 buffers is read 100 times: each read counts.
+  const std::string hundred = ExternalBufferGltf("tri.bin", 100);
+  WriteBytes(dir + "/hundred.gltf", hundred);
+  limits.max_file_bytes = static_cast<int64_t>(hundred.size()) + 36 * 99;
+  EXPECT_THAT(ReadRig(dir + "/hundred.gltf", limits),
+              StatusIs(kExhausted, HasSubstr("over the limit")));
+  limits.max_file_bytes += 36;
+  EXPECT_OK(ReadRig(dir + "/hundred.gltf", limits).status());
+  // A FIFO is not read (tinygltf's own reader blocked on it for ever).
+  ASSERT_EQ(mkfifo((dir + "/fifo.bin").c_str(), 0600), 0);
+  WriteBytes(dir + "/fifo.gltf", ExternalBufferGltf("fifo.bin", 1));
+  EXPECT_THAT(ReadRig(dir + "/fifo.gltf"),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("not a regular file")));
 }
 
 TEST(ReadLimitsTest, PointCacheHeaderAndFrameSequencesAreBounded) {
