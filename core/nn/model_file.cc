@@ -331,7 +331,9 @@ absl::StatusOr<ModelFile> ParseModelFile(const std::string& bytes,
     uint64_t data_bytes = 0;
     bool ok = r.Get(&kind) && kind <= kBytes && r.Get(&name_len) &&
               r.GetBytes(name_len, &name) && r.Get(&rank) && rank <= 8;
-    e.dims.resize(rank);
+    // Sized only once the rank is known to be at most 8: a rank of 2^32 - 1
+    // was 32 GB of dims before the entry was refused.
+    if (ok) e.dims.resize(rank);
     for (uint32_t i = 0; ok && i < rank; ++i)
       ok = r.Get(&e.dims[i]) && e.dims[i] >= 0;
     ok = ok && r.Get(&data_bytes) && r.GetBytes(data_bytes, &e.data);

@@ -293,6 +293,15 @@ TEST(ModelFileTest, RefusesSizesTheBytesDoNotHold) {
                                              {int64_t{1} << 60, 2}, "")),
                              "uvs"),
               StatusIs(absl::StatusCode::kDataLoss, HasSubstr("does not hold")));
+  // A rank of 2^32 - 1: 32 GB of dims were sized before the entry (rank
+  // at most 8) was refused.
+  std::string ranked(1, '\4');
+  const uint32_t name_length = 1, rank = ~uint32_t{0};
+  ranked.append(reinterpret_cast<const char*>(&name_length), 4) += "x";
+  ranked.append(reinterpret_cast<const char*>(&rank), 4);
+  EXPECT_THAT(ParseModelFile(WithFraming(ranked + std::string(64, '\0')),
+                             "rank"),
+              StatusIs(absl::StatusCode::kDataLoss, HasSubstr("malformed")));
   // An entry twice: the second silently replaced the first.
   const std::string neutral = Float64Entry(
       "template/neutral", {rig.neutral.num_vertices(), 3},
