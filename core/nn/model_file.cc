@@ -91,6 +91,13 @@ class Reader {
   size_t pos_, end_;
 };
 
+// Copies an entry's bytes to `out`, which holds as many; nothing for an
+// empty entry, whose destination may be null (memcpy from or to null is
+// undefined even for 0 bytes: UBSan, an empty face list).
+void CopyData(const Entry& e, void* out) {
+  if (!e.data.empty()) std::memcpy(out, e.data.data(), e.data.size());
+}
+
 std::string ProvenanceText(const Provenance& p) {
   return absl::StrFormat(
       "build=%s\ndataset_hash=%s\nepochs=%d\ntrain_samples=%d\n"
@@ -136,7 +143,7 @@ absl::StatusOr<Positions> GetPositions(
     return absl::DataLossError(absl::StrCat(
         source, ": entry '", name, "' is not a #V by 3 float64 array"));
   Positions p(e.dims[0], 3);
-  std::memcpy(p.data(), e.data.data(), e.data.size());
+  CopyData(e, p.data());
   return p;
 }
 
@@ -151,7 +158,7 @@ absl::StatusOr<std::vector<int32_t>> GetInts(
     return absl::DataLossError(
         absl::StrCat(source, ": entry '", name, "' is not an int32 list"));
   std::vector<int32_t> v(it->second.dims[0]);
-  std::memcpy(v.data(), it->second.data.data(), it->second.data.size());
+  CopyData(it->second, v.data());
   return v;
 }
 
@@ -191,12 +198,11 @@ absl::Status GetPrior(const std::map<std::string, Entry>& entries,
   prior->directions.resize(k, 3 * v);
   prior->sd.resize(k);
   prior->maps.resize(v, (k + 1) * 9);
-  std::memcpy(prior->mean.data(), mean->data.data(), mean->data.size());
-  std::memcpy(prior->directions.data(), directions->data.data(),
-              directions->data.size());
-  std::memcpy(prior->sd.data(), sd->data.data(), sd->data.size());
-  std::memcpy(prior->maps.data(), maps->data.data(), maps->data.size());
-  std::memcpy(&prior->residual_mm2, residual->data.data(), sizeof(float));
+  CopyData(*mean, prior->mean.data());
+  CopyData(*directions, prior->directions.data());
+  CopyData(*sd, prior->sd.data());
+  CopyData(*maps, prior->maps.data());
+  CopyData(*residual, &prior->residual_mm2);
   absl::Status valid = prior->Validate(vertices, rank);
   if (!valid.ok())
     return absl::DataLossError(absl::StrCat(source, ": ", valid.message()));
@@ -389,7 +395,7 @@ absl::StatusOr<ModelFile> ParseModelFile(const std::string& bytes,
     if (e.kind != kFloat64 || e.dims.size() != 2 || e.dims[1] != 2)
       return absl::DataLossError(absl::StrCat(source, ": bad template/uvs"));
     neutral.uvs.resize(e.dims[0], 2);
-    std::memcpy(neutral.uvs.data(), e.data.data(), e.data.size());
+    CopyData(e, neutral.uvs.data());
     NFDT_ASSIGN_OR_RETURN(neutral.uv_corners,
                           GetInts(entries, "template/uv_corners", source));
   }
@@ -424,7 +430,7 @@ absl::StatusOr<ModelFile> ParseModelFile(const std::string& bytes,
     w.name = key.substr(7);
     w.shape = e.dims;
     w.values.resize(e.data.size() / sizeof(float));
-    std::memcpy(w.values.data(), e.data.data(), e.data.size());
+    CopyData(e, w.values.data());
     model.weights.push_back(std::move(w));
   }
   if (model.config.identity_prior > 0) {
