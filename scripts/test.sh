@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Sets up a fresh Debian 12 machine, builds everything and runs the whole
-# test suite (unit and integration tests, real server on loopback), then
-# the input-parsing libraries' tests under ASan and UBSan (scripts/sanitize.sh).
+# test suite (unit and integration tests, real server on loopback), then the
+# unit and service tests under ASan + UBSan and the service tests under TSan
+# (scripts/sanitize.sh says what is left out and why).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 deploy/install-deps.sh
 scripts/build.sh
 ctest --test-dir "${NFDT_BUILD_DIR:-build}" -j"$(nproc)" --output-on-failure
-# The input-parsing libraries again under AddressSanitizer and UBSan.
+# Again under AddressSanitizer + UBSan (build-asan/) and ThreadSanitizer
+# (build-tsan/).
 scripts/sanitize.sh

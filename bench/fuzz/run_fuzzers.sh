@@ -12,7 +12,7 @@ seconds=${1:-60}
 build=${2:-build-fuzz}
 shift $(( $# < 2 ? $# : 2 ))
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(draco obj openmesh gltf pc2)
+[ ${#targets[@]} -eq 0 ] && targets=(draco obj openmesh gltf pc2 model)
 src=$(cd "$(dirname "$0")/../.." && pwd)
 flags="-fsanitize=address,undefined -fsanitize=fuzzer-no-link -fno-omit-frame-pointer -g"
 [ "$seconds" -ge 1 ] 2>/dev/null || { echo "SECONDS must be >= 1"; exit 2; }

@@ -13,6 +13,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/base/files.h"
+#include "tests/testing/sanitizers.h"
 
 namespace nfdt::testing {
 
@@ -35,7 +36,8 @@ absl::StatusOr<Process> Process::Start(
         open(stdout_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     const int err =
         open(stderr_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (address_space_bytes > 0) {
+    // A sanitized process reserves terabytes for its shadow: no cap there.
+    if (address_space_bytes > 0 && !kSanitized) {
       const rlimit limit = {static_cast<rlim_t>(address_space_bytes),
                             static_cast<rlim_t>(address_space_bytes)};
       setrlimit(RLIMIT_AS, &limit);

@@ -21,7 +21,8 @@ class Process {
   // Starts argv[0] with argv; `env` entries are added to the environment
   // (an empty value removes the variable). `address_space_bytes` > 0 caps
   // the child's virtual memory (RLIMIT_AS), so an allocation beyond it fails
-  // at once instead of paging the test machine.
+  // at once instead of paging the test machine (not in sanitized builds,
+  // tests/testing/sanitizers.h).
   static absl::StatusOr<Process> Start(
       const std::vector<std::string>& argv, const std::string& stdout_path,
       const std::string& stderr_path,

@@ -36,6 +36,7 @@
 #include "nfdt/v1/nfdt.grpc.pb.h"
 #include "tests/service/process.h"
 #include "tests/service/test_world.h"
+#include "tests/testing/sanitizers.h"
 #include "tests/testing/status_matchers.h"
 
 namespace nfdt::testing {
@@ -315,15 +316,19 @@ std::string DracoWithNaN(const Positions& p) {
 
 TEST_F(ServiceTest, EveryBadInputGetsItsStatusWhileAnotherStreamStreams) {
   ServerProcess server;
+  // Short, so the idle cases end quickly; under TSan a start message sent
+  // at once took over 1 s to reach the reactor beside the good stream.
+  const char* idle_seconds = kSanitized ? "4" : "1";
   ASSERT_OK(server.Start(Model(), *dir_,
-                         {"--stream-idle-seconds", "1", "--max-message-mb",
-                          "0.25", "--max-in-flight", "2"}));
+                         {"--stream-idle-seconds", idle_seconds,
+                          "--max-message-mb", "0.25", "--max-in-flight", "2"}));
   ASSERT_OK(server.WaitServing());
 
   // A good stream keeps going for the whole test, frame by frame.
   std::atomic<bool> bad_done{false};
   absl::Status good_status;
-  int64_t good_frames = 0;
+  // Read below while the stream runs (TSan found it a plain int64_t).
+  std::atomic<int64_t> good_frames{0};
   std::thread good([&] {
     auto client = Library(server.address());
     if (!client.ok()) {
