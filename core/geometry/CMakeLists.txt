@@ -4,6 +4,8 @@ add_library(nfdt_geometry
   mesh.cc
   aabb_tree.cc
   correspondence.cc
+  head_region.cc
+  units.cc
   openings.cc
   shape_checks.cc
   surface_fit.cc

@@ -103,24 +103,6 @@ absl::StatusOr<Similarity> FitSimilarity(const Positions& source,
   return out;
 }
 
-absl::StatusOr<double> ParseUnits(const std::string& name) {
-  if (name == "auto") return 0.0;
-  if (name == "mm") return kMillimetre;
-  if (name == "cm") return kCentimetre;
-  if (name == "in") return kInch;
-  if (name == "m") return kMetre;
-  return absl::InvalidArgumentError(absl::StrCat(
-      "units \"", name, "\": expected one of auto, mm, cm, in, m"));
-}
-
-std::string UnitsName(double unit_mm) {
-  if (unit_mm == kMillimetre) return "mm";
-  if (unit_mm == kCentimetre) return "cm";
-  if (unit_mm == kInch) return "in";
-  if (unit_mm == kMetre) return "m";
-  return absl::StrFormat("x%g mm", unit_mm);
-}
-
 absl::Status AlignmentOptions::Validate() const {
   if (!(target_unit_mm >= 0) || !std::isfinite(target_unit_mm)) {
     return absl::InvalidArgumentError(
@@ -546,7 +528,7 @@ absl::Status CorrespondenceOptions::Validate() const {
 
 std::string CorrespondenceSummary::BriefReport() const {
   return absl::StrCat(
-      alignment.BriefReport(), "; ", openings, openings.empty() ? "" : "; ",
+      head_located ? head.BriefReport() + "; " : "", alignment.BriefReport(), "; ", openings, openings.empty() ? "" : "; ",
       fit.BriefReport(),
       absl::StrFormat("; %d of %d parts covered (%d vertices); closest-point "
                       "distance mean %.3f, max %.3f mm",
@@ -742,23 +724,11 @@ double Coverage(double distance_mm, const CorrespondenceOptions& options) {
   return 1.0 - t * t * (3.0 - 2.0 * t);  // smoothstep down
 }
 
-}  // namespace
-
-absl::StatusOr<Correspondence> ComputeCorrespondence(
+// ComputeCorrespondence on a target as it is (no head search), both meshes
+// and the options validated.
+absl::StatusOr<Correspondence> RegisterAsDelivered(
     const Mesh& template_neutral, const Mesh& target_neutral,
     const CorrespondenceOptions& options, CorrespondenceSummary* summary) {
-  NFDT_RETURN_IF_ERROR(options.Validate());
-  if (absl::Status s = template_neutral.Validate(); !s.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("template neutral: ", s.message()));
-  }
-  if (absl::Status s = target_neutral.Validate(); !s.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("target neutral: ", s.message()));
-  }
-  if (target_neutral.num_vertices() == 0) {
-    return absl::InvalidArgumentError("target neutral: no vertices");
-  }
   Correspondence c;
   c.num_template_vertices = template_neutral.num_vertices();
   c.template_triangles = Triangulate(template_neutral.faces);
@@ -913,6 +883,152 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
   for (int i = 0; i < n; ++i) s.covered_vertices += c.coverage[i] > 0;
   s.mean_distance_mm = c.distance_mm.mean();
   s.max_distance_mm = c.distance_mm.maxCoeff();
+  return c;
+}
+
+// The head region of `target` (HeadRegion::vertices) turned upright
+// (HeadRegion::rotation), with the faces whose corners all lie in it,
+// renumbered.
+Mesh HeadMesh(const Mesh& target, const HeadRegion& head) {
+  std::vector<int> index(target.num_vertices(), -1);
+  Mesh out;
+  out.positions.resize(static_cast<Eigen::Index>(head.vertices.size()), 3);
+  for (size_t k = 0; k < head.vertices.size(); ++k) {
+    index[head.vertices[k]] = static_cast<int>(k);
+    out.positions.row(static_cast<Eigen::Index>(k)) =
+        target.positions.row(head.vertices[k]) * head.rotation.transpose();
+  }
+  std::vector<int32_t> face;
+  for (int f = 0; f < target.num_faces(); ++f) {
+    face.clear();
+    for (int i = 0; i < target.faces.arity(f); ++i) {
+      const int v = index[target.faces.face(f)[i]];
+      if (v < 0) break;
+      face.push_back(v);
+    }
+    if (static_cast<int>(face.size()) == target.faces.arity(f))
+      out.faces.Add(face.data(), static_cast<int>(face.size()));
+  }
+  return out;
+}
+
+// `inner` (of the head region, turned upright) for every vertex of the
+// target: its similarities composed with the turn, the region's rows in
+// place with their coverage faded out towards the region's edge, the rest
+// not registered (see Correspondence::distance_mm).
+Correspondence ForWholeTarget(const Correspondence& inner,
+                              const HeadRegion& head, int num_vertices) {
+  Correspondence c;
+  c.num_template_vertices = inner.num_template_vertices;
+  c.template_triangles = inner.template_triangles;
+  c.target_unit_mm = inner.target_unit_mm;
+  c.target_to_template = inner.target_to_template;
+  c.target_to_template.rotation = inner.target_to_template.rotation * head.rotation;
+  c.placement = inner.placement;
+  c.placement.rotation = inner.placement.rotation * head.rotation;
+  c.triangle.assign(num_vertices, 0);
+  c.barycentric = Positions::Zero(num_vertices, 3);
+  c.barycentric.col(0).setOnes();
+  c.distance_mm = Eigen::VectorXd::Constant(
+      num_vertices, std::numeric_limits<double>::infinity());
+  c.coverage = Eigen::VectorXd::Zero(num_vertices);
+  for (size_t k = 0; k < head.vertices.size(); ++k) {
+    const int v = head.vertices[k];
+    c.triangle[v] = inner.triangle[k];
+    c.barycentric.row(v) = inner.barycentric.row(k);
+    c.distance_mm[v] = inner.distance_mm[k];
+    c.coverage[v] = inner.coverage[k] * head.fade[k];
+  }
+  return c;
+}
+
+// Openings found on the head region, renumbered into the whole target.
+void OpeningsForWholeTarget(const HeadRegion& head, int num_vertices,
+                            Openings* openings) {
+  for (Opening& o : openings->openings) {
+    for (int& v : o.upper) v = head.vertices[v];
+    for (int& v : o.lower) v = head.vertices[v];
+  }
+  const auto expand = [&](const auto& per_region, auto zero) {
+    std::vector<decltype(zero)> out;
+    if (per_region.empty()) return out;
+    out.assign(num_vertices, zero);
+    for (size_t k = 0; k < head.vertices.size(); ++k)
+      out[head.vertices[k]] = per_region[k];
+    return out;
+  };
+  openings->side = expand(openings->side, 0);
+  openings->skin = expand(openings->skin, false);
+}
+
+}  // namespace
+
+absl::StatusOr<Correspondence> ComputeCorrespondence(
+    const Mesh& template_neutral, const Mesh& target_neutral,
+    const CorrespondenceOptions& options, CorrespondenceSummary* summary) {
+  NFDT_RETURN_IF_ERROR(options.Validate());
+  if (absl::Status s = template_neutral.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("template neutral: ", s.message()));
+  }
+  if (absl::Status s = target_neutral.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("target neutral: ", s.message()));
+  }
+  if (target_neutral.num_vertices() == 0) {
+    return absl::InvalidArgumentError("target neutral: no vertices");
+  }
+  if (!options.align || options.keep_pose || !options.locate_head ||
+      target_neutral.num_faces() == 0) {
+    return RegisterAsDelivered(template_neutral, target_neutral, options,
+                               summary);
+  }
+  HeadOptions head_options = options.head;
+  head_options.target_unit_mm = options.alignment.target_unit_mm;
+  HeadSummary head_summary;
+  absl::StatusOr<HeadRegion> located =
+      LocateHead(target_neutral, head_options, &head_summary);
+  if (!located.ok()) {
+    return absl::Status(located.status().code(),
+                        absl::StrCat("target neutral: ",
+                                     located.status().message()));
+  }
+  const HeadRegion& head = *located;
+  CorrespondenceOptions inner = options;
+  inner.locate_head = false;
+  inner.alignment.target_unit_mm = head.unit_mm;
+  // A found turn needs both cues (a neck and the face's side); a given
+  // direction is taken as it is.
+  const bool turn =
+      !head.rotation.isIdentity(0) &&
+      (head.up_source == HeadRegion::Source::kGiven ||
+       head.front_source == HeadRegion::Source::kGiven ||
+       (head.up_source == HeadRegion::Source::kFound &&
+        head.front_source == HeadRegion::Source::kFound));
+  CorrespondenceSummary local;
+  CorrespondenceSummary& s = summary ? *summary : local;
+  absl::StatusOr<Correspondence> c;
+  if (!head.body && !turn) {
+    c = RegisterAsDelivered(template_neutral, target_neutral, inner, &s);
+  } else {
+    const Mesh region = HeadMesh(target_neutral, head);
+    c = RegisterAsDelivered(template_neutral, region, inner, &s);
+    if (c.ok()) {
+      c = ForWholeTarget(*c, head, target_neutral.num_vertices());
+      OpeningsForWholeTarget(head, target_neutral.num_vertices(),
+                             &s.target_openings);
+      s.covered_vertices = 0;
+      for (int i = 0; i < c->num_target_vertices(); ++i)
+        s.covered_vertices += c->coverage[i] > 0;
+    }
+  }
+  s.head_located = true;
+  s.head = std::move(head_summary);
+  if (!c.ok()) {
+    return absl::Status(c.status().code(),
+                        absl::StrCat(c.status().message(), " (",
+                                     s.head.BriefReport(), ")"));
+  }
   return c;
 }
 

@@ -1,6 +1,7 @@
 // Surface correspondence from a target neutral of any topology to the template
 // neutral, for targets as studios deliver them (their own units and pose, a
-// whole head with eyes and teeth around the face): the template is aligned
+// whole head with eyes and teeth around the face, or a whole body): the head
+// is found (head_region.h) and turned upright, the template is aligned
 // onto the target (AlignToTemplate: units, rotation, translation and the
 // face's proportions), its mouth and eye openings are found on the target
 // (openings.h), it is fitted onto it non-rigidly with the openings held
@@ -26,9 +27,11 @@
 #include "Eigen/SparseCore"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "core/geometry/head_region.h"
 #include "core/geometry/mesh.h"
 #include "core/geometry/openings.h"
 #include "core/geometry/surface_fit.h"
+#include "core/geometry/units.h"
 
 namespace nfdt {
 
@@ -56,18 +59,6 @@ absl::StatusOr<Similarity> FitSimilarity(const Positions& source,
                                          const Positions& target,
                                          const Eigen::VectorXd& weights = {},
                                          bool with_scale = true);
-
-// Units of a target mesh file: OBJ carries none, and DCCs default to
-// centimetres (Maya), metres (Blender, glTF) or inches. Millimetres per unit.
-inline constexpr double kMillimetre = 1.0;
-inline constexpr double kCentimetre = 10.0;
-inline constexpr double kInch = 25.4;
-inline constexpr double kMetre = 1000.0;
-// "mm", "cm", "in", "m" -> millimetres per unit; "auto" -> 0 (detected).
-// INVALID_ARGUMENT naming the accepted spellings otherwise.
-absl::StatusOr<double> ParseUnits(const std::string& name);
-// The inverse for reports: "mm", "cm", "in", "m" or "x<factor> mm".
-std::string UnitsName(double unit_mm);
 
 struct AlignmentOptions {
   // Millimetres per target unit (kCentimetre for a head modelled in cm...);
@@ -150,6 +141,16 @@ struct CorrespondenceOptions {
   // Between two different faces the alignment finds a turn of a few degrees
   // and a shift of millimetres that such a target does not have.
   bool keep_pose = false;
+  // Find the head first (head_region.h; not with keep_pose): on a whole
+  // body only the head region (down to a little below the neck) is
+  // registered and moves, the motion fading out towards the region's lower
+  // edge; a target whose up and face directions are given, or found from a
+  // neck and the face's side, is turned to +y up, +z front before the
+  // alignment. Units come from alignment.target_unit_mm when given, else
+  // from the head's height when a neck is found (head.target_unit_mm is not
+  // read). false: the whole target as delivered.
+  bool locate_head = true;
+  HeadOptions head;
   AlignmentOptions alignment;
   // Fit the template onto the target before taking closest points. Without
   // it a target's lips and eyes map to wherever the template's nearest
@@ -194,6 +195,10 @@ struct CorrespondenceOptions {
 };
 
 struct CorrespondenceSummary {
+  // Where the head was found (with locate_head); the counts below are of
+  // the head region.
+  bool head_located = false;
+  HeadSummary head;
   AlignmentSummary alignment;
   FitSummary fit;
   int parts = 0;             // connected parts of the target
@@ -227,10 +232,13 @@ struct Correspondence {
   // #Vtarget by 3 barycentric coordinates (>= 0, sum 1) of the closest point
   // within its triangle, weights of the triangle's three corners in order.
   Positions barycentric;
-  Eigen::VectorXd distance_mm;  // #Vtarget distance to the fitted template
+  // #Vtarget distance to the fitted template; infinity for a vertex below
+  // a whole body's head region (not registered; triangle 0, barycentric
+  // (1, 0, 0), coverage 0).
+  Eigen::VectorXd distance_mm;
   // #Vtarget in [0, 1]: how much of the template's motion a target vertex
   // takes (0 for parts the template lacks: eyeballs, teeth, the back of a
-  // head). See CorrespondenceOptions.
+  // head, a body below the head region). See CorrespondenceOptions.
   Eigen::VectorXd coverage;
 
   // Indices of the target vertices with coverage > 0, ascending (all when
@@ -272,7 +280,9 @@ struct Correspondence {
 // Computes the correspondence of `target_neutral` (its own units) onto
 // `template_neutral` (millimetres). FAILED_PRECONDITION when no part of the
 // target lies on the template's face after alignment (not a face, turned
-// away, wrong units).
+// away, wrong units). On a whole body (CorrespondenceOptions::locate_head)
+// the head region is registered and every other vertex gets coverage 0;
+// the result is for every target vertex, in the target's order.
 // A target vertex on a border (a lip of a closed mouth, an eyelid) takes its
 // template triangle from a point half-way to its neighbours' mean, so it
 // lands on its own side of a slit whose two edges touch; a vertex on a side

@@ -298,9 +298,12 @@ TEST(CorrespondenceTest, AStudioHeadInCentimetresMapsItsFaceAndLeavesTheRest) {
   EXPECT_EQ(c3.placement.rotation, Eigen::Matrix3d::Identity());
   EXPECT_EQ(c3.triangle, c.triangle);
   EXPECT_THAT(ParseUnits("feet"), StatusIs(absl::StatusCode::kInvalidArgument,
-                                           HasSubstr("auto, mm, cm, in, m")));
+                                           HasSubstr("auto, mm, cm, dm, in, m")));
   ASSERT_OK_AND_ASSIGN(double inch, ParseUnits("in"));
   EXPECT_EQ(inch, kInch);
+  ASSERT_OK_AND_ASSIGN(double decimetre, ParseUnits("dm"));
+  EXPECT_EQ(decimetre, kDecimetre);
+  EXPECT_EQ(UnitsName(kDecimetre), "dm");
 }
 
 TEST(CorrespondenceTest, LipsOfAClosedSlitFollowTheirOwnSide) {
