@@ -70,7 +70,7 @@ struct OpeningOptions {
   // this fraction of the opening's width of the template's (the target
   // aligned onto the template) and its width is within [min, max] times
   // the template's.
-  double max_offset = 0.5;
+  double max_offset = 0.75;
   double min_width_ratio = 0.5;
   double max_width_ratio = 2.0;
   // Visibility rays along each vertex normal (template millimetres): a

@@ -2,6 +2,7 @@
 // frames the template, the ground truth and each method's result side by
 // side, results coloured by their error (0-10 mm, colour bar), from an eval
 // case (--case) or from files.
+#include <cmath>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -11,6 +12,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "core/base/files.h"
+#include "core/geometry/head_region.h"
 #include "core/geometry/metrics.h"
 #include "core/io/eval_set.h"
 #include "core/io/image_io.h"
@@ -54,9 +56,21 @@ int RunRender(const std::vector<std::string>& args) {
   MethodFlags method_flags;
   method_flags.methods = "delta,dt,nfdt";
   int width = 400, height = 480, threads = 0;
-  double max_error_mm = 10;
+  double max_error_mm = 10, yaw_degrees = 0;
+  bool head = false;
+  std::string frame_path;
   flags.String("mesh", &mesh_path,
                "render this one mesh, shaded, to --out (a .png)");
+  flags.Bool("head", &head,
+             "with --mesh: frame the head (found as registration finds it "
+             "on a whole body, core/geometry/head_region.h), face to the "
+             "camera");
+  flags.String("frame-mesh", &frame_path,
+               "with --mesh: frame (and find the head on) this mesh instead, "
+               "e.g. the neutral, so that shapes render at one scale");
+  flags.Double("yaw", &yaw_degrees,
+               "with --mesh: turn the camera about the up axis by this many "
+               "degrees (90: the face's left side)");
   flags.String("world", &world,
                "synthetic world (for --case and the template)");
   flags.String("case", &case_name, "an eval case of the world's eval set");
@@ -90,7 +104,30 @@ int RunRender(const std::vector<std::string>& args) {
   if (!mesh_path.empty()) {
     absl::StatusOr<Mesh> mesh = ReadMesh(mesh_path);
     if (!mesh.ok()) return Fail(mesh.status());
-    const Framing f = FrameAll({&mesh->positions}, render);
+    absl::StatusOr<Mesh> frame_mesh =
+        frame_path.empty() ? mesh : ReadMesh(frame_path);
+    if (!frame_mesh.ok()) return Fail(frame_mesh.status());
+    Positions framed = frame_mesh->positions;
+    if (head) {
+      absl::StatusOr<HeadRegion> h = LocateHead(*frame_mesh, HeadOptions());
+      if (!h.ok()) return Fail(h.status());
+      render.view = h->rotation;
+      // Crown to a little below the neck.
+      const double from = h->neck - 0.1 * h->head_height;
+      std::vector<int> rows;
+      for (int v = 0; v < frame_mesh->num_vertices(); ++v)
+        if (frame_mesh->positions.row(v).dot(h->up) >= from) rows.push_back(v);
+      framed.resize(static_cast<Eigen::Index>(rows.size()), 3);
+      for (size_t k = 0; k < rows.size(); ++k)
+        framed.row(static_cast<Eigen::Index>(k)) =
+            frame_mesh->positions.row(rows[k]);
+    }
+    const double yaw = yaw_degrees * M_PI / 180.0;
+    Eigen::Matrix3d turn;
+    turn << std::cos(yaw), 0, -std::sin(yaw), 0, 1, 0, std::sin(yaw), 0,
+        std::cos(yaw);
+    render.view = turn * render.view;
+    const Framing f = FrameAll({&framed}, render);
     absl::StatusOr<ImageRgb> im =
         RenderMesh(mesh->positions, Triangulate(mesh->faces), {}, f, render);
     if (!im.ok()) return Fail(im.status());
