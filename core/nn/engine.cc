@@ -121,6 +121,8 @@ class TorchEngine : public Engine {
       CorrespondenceOptions options;
       options.alignment.target_unit_mm = target_options.unit_mm;
       options.keep_pose = target_options.keep_pose;
+      options.head.up = target_options.up;
+      options.head.front = target_options.front;
       CorrespondenceSummary summary;
       NFDT_ASSIGN_OR_RETURN(
           Correspondence correspondence,
@@ -393,6 +395,13 @@ std::string Engine::TargetId(const Mesh& neutral,
     h.AddValue(key);
     h.AddValue(options.unit_mm);
     h.AddValue(options.keep_pose);
+    key = h.digest();
+  }
+  if (!options.up.isZero() || !options.front.isZero()) {
+    Hasher h;
+    h.AddValue(key);
+    for (int k = 0; k < 3; ++k) h.AddValue(options.up[k]);
+    for (int k = 0; k < 3; ++k) h.AddValue(options.front[k]);
     key = h.digest();
   }
   return HashToHex(key);

@@ -58,11 +58,16 @@ struct ModelInfo {
 // correspondence.h).
 struct TargetOptions {
   // Millimetres per unit of the target's coordinates (10: centimetres);
-  // 0: detected among mm, cm, in and m.
+  // 0: detected (core/geometry/correspondence.h: from the head's height
+  // among mm, cm, dm, in and m when a neck is found, else mm, cm or m).
   double unit_mm = 0;
   // The target is in the template's frame and millimetres already (a
   // registered subject): see CorrespondenceOptions::keep_pose.
   bool keep_pose = false;
+  // The target's up and face directions in its own coordinates; zero:
+  // found from the mesh (core/geometry/head_region.h, HeadOptions).
+  Eigen::RowVector3d up = Eigen::RowVector3d::Zero();
+  Eigen::RowVector3d front = Eigen::RowVector3d::Zero();
 };
 
 class Engine {

@@ -8,6 +8,7 @@
 #include "absl/strings/str_format.h"
 #include "core/base/files.h"
 #include "core/geometry/correspondence.h"
+#include "core/geometry/head_region.h"
 #include "core/geometry/shape_checks.h"
 #include "core/geometry/template_match.h"
 #include "core/io/mesh_io.h"
@@ -18,7 +19,8 @@ namespace nfdt::tool {
 namespace {
 
 struct EngineFlags {
-  std::string model, target, device = "cpu", units = "auto";
+  std::string model, target, device = "cpu", units = "auto", up = "auto",
+                                             front = "auto";
   int threads = 0, batch = 8;
   bool keep_pose = false, map_template = false;
   void Add(FlagSet& flags) {
@@ -26,7 +28,13 @@ struct EngineFlags {
     flags.String("target", &target, "target neutral mesh (any topology)", true);
     flags.String("target-units", &units,
                  "units of the target's coordinates (another topology): auto, "
-                 "mm, cm, in or m; the output keeps them");
+                 "mm, cm, dm, in or m; the output keeps them");
+    flags.String("target-up", &up,
+                 "the target's up axis (+x, -x, +y, -y, +z, -z) or auto "
+                 "(found from its neck; +y when it has none)");
+    flags.String("target-front", &front,
+                 "the axis the target's face looks along, or auto (found "
+                 "from the face's side; +z when it has no neck)");
     flags.Bool("keep-pose", &keep_pose,
                "the target is in the template's frame and millimetres "
                "already (a registered subject): use it as it is");
@@ -56,13 +64,36 @@ absl::StatusOr<std::vector<Positions>> ForModel(const Engine& engine,
   return MapFramesToTemplate(frames, given.positions, own.positions);
 }
 
-// Loads the engine and registers the target; prints what it does.
-absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
-                                             Mesh* neutral, std::string* id) {
+// How the flags say the target is read; INVALID_ARGUMENT naming the flag.
+absl::StatusOr<TargetOptions> ReadTargetFlags(const EngineFlags& f) {
+  TargetOptions to;
   absl::StatusOr<double> unit_mm = ParseUnits(f.units);
   if (!unit_mm.ok())
     return absl::InvalidArgumentError(
         absl::StrCat("--target-units: ", unit_mm.status().message()));
+  absl::StatusOr<Eigen::RowVector3d> up = ParseDirection(f.up);
+  if (!up.ok())
+    return absl::InvalidArgumentError(
+        absl::StrCat("--target-up: ", up.status().message()));
+  absl::StatusOr<Eigen::RowVector3d> front = ParseDirection(f.front);
+  if (!front.ok())
+    return absl::InvalidArgumentError(
+        absl::StrCat("--target-front: ", front.status().message()));
+  if (!up->isZero() && up->cwiseAbs() == front->cwiseAbs())
+    return absl::InvalidArgumentError(
+        "--target-front: must not lie along --target-up");
+  to.unit_mm = *unit_mm;
+  to.keep_pose = f.keep_pose;
+  to.up = *up;
+  to.front = *front;
+  return to;
+}
+
+// Loads the engine and registers the target; prints what it does.
+absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
+                                             Mesh* neutral, std::string* id) {
+  absl::StatusOr<TargetOptions> to = ReadTargetFlags(f);
+  if (!to.ok()) return to.status();
   EngineOptions eo;
   eo.device = f.device;
   eo.threads = f.threads;
@@ -72,11 +103,8 @@ absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
   absl::StatusOr<Mesh> mesh = ReadMesh(f.target);
   if (!mesh.ok()) return mesh.status();
   *neutral = *std::move(mesh);
-  TargetOptions to;
-  to.unit_mm = *unit_mm;
-  to.keep_pose = f.keep_pose;
   absl::StatusOr<std::string> registered =
-      (*engine)->RegisterTarget(*neutral, to);
+      (*engine)->RegisterTarget(*neutral, *to);
   if (!registered.ok())
     return absl::Status(
         registered.status().code(),
@@ -192,8 +220,11 @@ int RunTransferRig(const std::vector<std::string>& args) {
       TopologyHash(neutral.num_vertices(), neutral.faces) ==
           TopologyHash(source.neutral.num_vertices(), source.neutral.faces);
   if (!same_topology && !ef.keep_pose) {
+    const TargetOptions to = *ReadTargetFlags(ef);  // parsed by Open
     ShapeCheckOptions co;
-    co.registration.alignment.target_unit_mm = *ParseUnits(ef.units);
+    co.registration.alignment.target_unit_mm = to.unit_mm;
+    co.registration.head.up = to.up;
+    co.registration.head.front = to.front;
     absl::StatusOr<ShapeCheckSummary> checks = CheckShapes(source, target, co);
     if (!checks.ok()) {
       std::printf("shape checks: not run (%s)\n",
