@@ -194,8 +194,9 @@ struct TargetUnits {
   void Declare(nfdt::FlagSet& flags) {
     flags.String("target-units", &name,
                  "units of the target mesh (another topology than the "
-                 "template's): auto (mm, cm or m from its size), mm, cm, in "
-                 "or m; the output keeps them");
+                 "template's): auto (from the head's height when it has a "
+                 "neck, else mm, cm or m from its size), mm, cm, dm, in or "
+                 "m; the output keeps them");
   }
   // Millimetres per unit into `unit_mm`; -1, or kExitUsage (said on stderr)
   // for a name ParseUnits does not know.

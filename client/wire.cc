@@ -98,9 +98,10 @@ absl::StatusOr<v1::LengthUnit> EncodeTargetUnits(double unit_mm) {
   if (unit_mm == kCentimetre) return v1::LENGTH_UNIT_CENTIMETRE;
   if (unit_mm == kInch) return v1::LENGTH_UNIT_INCH;
   if (unit_mm == kMetre) return v1::LENGTH_UNIT_METRE;
+  if (unit_mm == kDecimetre) return v1::LENGTH_UNIT_DECIMETRE;
   return absl::InvalidArgumentError(absl::StrCat(
       "target units: ", unit_mm,
-      " mm per unit is not one the service takes (mm, cm, in, m)"));
+      " mm per unit is not one the service takes (mm, cm, dm, in, m)"));
 }
 
 }  // namespace nfdt::client

@@ -177,6 +177,9 @@ absl::StatusOr<TargetOptions> DecodeTargetUnits(int units,
     case v1::LENGTH_UNIT_METRE:
       out.unit_mm = kMetre;
       break;
+    case v1::LENGTH_UNIT_DECIMETRE:
+      out.unit_mm = kDecimetre;
+      break;
     default:
       return absl::InvalidArgumentError(
           absl::StrCat(field, ": unknown LengthUnit ", units));

@@ -13,6 +13,7 @@
 #include "core/io/mesh_io.h"
 #include "core/synth/face_model.h"
 #include "core/synth/tessellation.h"
+#include "tests/geometry/shared_heads.h"
 #include "tests/geometry/test_meshes.h"
 #include "tests/testing/status_matchers.h"
 #include "tests/testing/test_meshes.h"
@@ -21,30 +22,11 @@ namespace nfdt {
 namespace {
 
 using ::nfdt::testing::AppendPart;
+using ::nfdt::testing::Faces;
+using ::nfdt::testing::ReadSharedMesh;
+using ::nfdt::testing::RegisteredChecks;
 using ::nfdt::testing::Sphere;
 using ::testing::HasSubstr;
-
-// The synthetic world's template (`nfdt synth`, seed 1, resolution lo: the
-// one the default model was trained for) as a rig, and the same face on
-// another tessellation.
-struct Faces {
-  synth::Tessellation regular =
-      synth::RegularTessellation(synth::Resolution::kLo);
-  synth::Tessellation irregular =
-      synth::IrregularTessellation(synth::Resolution::kLo, 7);
-  synth::Identity identity = synth::TemplateIdentity(1);
-  Rig TemplateRig() const {
-    const synth::FaceModel model(identity, regular.samples);
-    Rig rig;
-    rig.neutral = synth::MakeMesh(regular, model.neutral());
-    for (int k = 0; k < synth::NumActionUnits(); ++k) {
-      synth::Activations a = synth::Activations::Zero(synth::NumActionUnits());
-      a(k) = 1;
-      rig.shapes.push_back({synth::ActionUnitNames()[k], model.Evaluate(a)});
-    }
-    return rig;
-  }
-};
 
 // The border loop through `seed` as border half-edges in face order (a -> b
 // with b following a in a face).
@@ -226,40 +208,11 @@ TEST(OpeningsTest, ATargetWithoutOpeningsWarnsAndFallsBack) {
 // delta transfer through the correspondence (no network: this checks the
 // registration). Empty when the shared data is absent.
 std::vector<ShapeCheck> IctChecks(const std::vector<std::string>& names) {
-  const std::string dir = ::nfdt::testing::SharedDataDir();
-  const std::string path = dir + "/ict-facekit/generic_neutral_mesh.obj";
-  if (dir.empty() || !std::ifstream(path).good()) return {};
-  Faces faces;
-  const Rig rig = faces.TemplateRig();
-  absl::StatusOr<Mesh> head = ReadMesh(path);
-  EXPECT_OK(head.status());
-  if (!head.ok()) return {};
-  CorrespondenceSummary summary;
-  absl::StatusOr<Correspondence> c = ComputeCorrespondence(
-      rig.neutral, *head, CorrespondenceOptions(), &summary);
-  EXPECT_OK(c.status());
-  if (!c.ok()) return {};
-  std::printf("%s\n", summary.BriefReport().c_str());
-  EXPECT_FALSE(summary.openings_missing);
-  std::vector<Positions> frames;
-  for (const std::string& name : names)
-    frames.push_back(rig.shapes[rig.FindShape(name)].positions);
-  absl::StatusOr<std::vector<Positions>> moved =
-      DeltaTransfer(*c, rig.neutral.positions, frames, head->positions);
-  EXPECT_OK(moved.status());
-  if (!moved.ok()) return {};
-  Rig target;
-  target.neutral = *head;
-  for (size_t k = 0; k < names.size(); ++k)
-    target.shapes.push_back({names[k], (*moved)[k]});
-  absl::StatusOr<ShapeCheckSummary> checks =
-      CheckShapes(rig, target, ShapeCheckOptions());
-  EXPECT_OK(checks.status());
-  if (!checks.ok()) return {};
-  for (const ShapeCheck& s : checks->shapes)
-    std::printf("%s\n", s.BriefReport().c_str());
-  EXPECT_EQ(checks->shapes.size(), names.size());
-  return checks->shapes;
+  const std::optional<Mesh> head =
+      ReadSharedMesh("ict-facekit/generic_neutral_mesh.obj");
+  if (!head) return {};
+  return RegisteredChecks(Faces().TemplateRig(), *head, names,
+                          CorrespondenceOptions());
 }
 
 // jawOpen and mouthFunnel part the head's closed lips by at least 70% of
