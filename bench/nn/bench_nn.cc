@@ -14,8 +14,8 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "bench/common/peak_memory.h"
 #include "core/base/flags.h"
-#include "core/base/host_memory.h"
 #include "core/nn/engine.h"
 #include "core/nn/features.h"
 #include "core/nn/learner.h"
@@ -30,21 +30,8 @@ double Now() {
       .count();
 }
 
-// Peak resident set since the last ResetPeak(), MiB (Linux /proc). The
-// engine keeps freed memory in the process, so it is handed back first:
-// each row's peak is its own.
-void ResetPeak() {
-  ReleaseFreedMemory();
-  std::ofstream("/proc/self/clear_refs") << "5";
-}
-double PeakRssMiB() {
-  std::ifstream in("/proc/self/status");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("VmHWM:", 0) == 0)
-      return std::atof(line.c_str() + 6) / 1024.0;
-  return -1;
-}
+using ::nfdt::bench::PeakRssMiB;
+using ::nfdt::bench::ResetPeak;
 
 Mesh Grid(int n) {
   Mesh m;

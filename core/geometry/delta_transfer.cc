@@ -75,21 +75,27 @@ absl::StatusOr<std::vector<Positions>> DeltaTransfer(
         "delta transfer: target neutral has a non-finite coordinate");
   }
   NFDT_RETURN_IF_ERROR(CheckFrames(template_neutral, template_frames));
+  // Only the vertices the template covers move (a body below a head does
+  // not): the others are the neutral, with no work per frame.
+  const std::vector<int> moving = correspondence.CoveredVertices();
+  const Correspondence at_moving = correspondence.Rows(moving);
   std::vector<Positions> out(template_frames.size());
   std::vector<absl::Status> status(template_frames.size());
   ParallelFor(0, static_cast<int>(template_frames.size()), [&](int f) {
-    absl::StatusOr<Positions> d = correspondence.InterpolatePositions(
-        template_frames[f] - template_neutral);
+    absl::StatusOr<Positions> d =
+        at_moving.InterpolatePositions(template_frames[f] - template_neutral);
     if (!d.ok()) {
       status[f] = d.status();
       return;
     }
-    absl::StatusOr<Positions> moved = correspondence.ToTargetDisplacements(*d);
+    absl::StatusOr<Positions> moved = at_moving.ToTargetDisplacements(*d);
     if (!moved.ok()) {
       status[f] = moved.status();
       return;
     }
-    out[f] = target_neutral + *moved;
+    out[f] = target_neutral;
+    for (size_t k = 0; k < moving.size(); ++k)
+      out[f].row(moving[k]) += moved->row(static_cast<Eigen::Index>(k));
   });
   for (const absl::Status& s : status) NFDT_RETURN_IF_ERROR(s);
   return out;

@@ -15,3 +15,11 @@ add_test(NAME tool_corrupt_inputs
   COMMAND ${NFDT_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/corrupt_inputs_test.sh
           $<TARGET_FILE:nfdt> ${CMAKE_SOURCE_DIR}/fuzz)
 set_tests_properties(tool_corrupt_inputs PROPERTIES LABELS tool)
+# A whole body (the MakeHuman character of ../shared/data): the head found,
+# the lips part, the body below the head region untouched in every output.
+add_test(NAME tool_whole_body
+  COMMAND ${NFDT_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/whole_body_test.sh
+          $<TARGET_FILE:nfdt> ${CMAKE_SOURCE_DIR}/models/default.nfdt
+          ${NFDT_SHARED_DATA_DIR})
+set_tests_properties(tool_whole_body PROPERTIES LABELS tool
+  SKIP_RETURN_CODE 77)
