@@ -1,14 +1,17 @@
 // A whole body through the engine (issue 28): the MakeHuman character of
-// ../shared/data (13,886 vertices, decimetres) and the same body with every
-// face split 3 x 3 (123,842 vertices), registered and given the default
-// model's rig. Per row: seconds (registration: locating the head, the
-// correspondence of its region and the target encoding; transfer: per
-// frame), the vertices the network sees (tokens) and the peak resident
-// memory of the row. The head region is the same on both bodies' surfaces,
-// so a frame costs about the same: the body outside it is never computed.
+// ../shared/data (13,886 vertices, decimetres; argument 0), the same body
+// with every face split 3 x 3 (124,666 vertices; 1), and split so below its
+// head region only (the head as delivered; 2), registered and given the
+// default model's rig. Per row: seconds (registration: locating the head,
+// the correspondence of its region and the target encoding; transfer: the
+// rig's 26 shapes as frames), the vertices that move and the peak resident
+// memory of the row. The network sees the head region's vertices only, so
+// row 2 costs what row 0 does per frame and row 1 what its denser head
+// costs: the body outside the region is never computed.
 //
 //   nfdt_bench_whole_body [--benchmark_filter=Transfer]
 #include <array>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -29,9 +32,11 @@ using ::nfdt::bench::PeakRssMiB;
 using ::nfdt::bench::ResetPeak;
 
 // Every quad and triangle split into 9 (edges in thirds, on the flat
-// faces): the same surface with about 9 times the faces. Other polygons
-// are kept whole.
-Mesh SplitFaces3x3(const Mesh& m) {
+// faces): the same surface with about 9 times the faces. Other polygons,
+// and faces `keep` says so of, are kept whole (where a kept face meets a
+// split one, the split face's edge points are T-junctions).
+Mesh SplitFaces3x3(const Mesh& m,
+                   const std::function<bool(int face)>& keep = nullptr) {
   Mesh out;
   std::vector<Eigen::RowVector3d> p;
   for (int v = 0; v < m.num_vertices(); ++v) p.push_back(m.positions.row(v));
@@ -56,7 +61,9 @@ Mesh SplitFaces3x3(const Mesh& m) {
   for (int f = 0; f < m.num_faces(); ++f) {
     const int32_t* c = m.faces.face(f);
     const int n = m.faces.arity(f);
-    if (n == 4) {
+    if (keep && keep(f)) {
+      out.faces.Add(c, n);
+    } else if (n == 4) {
       // Grid (i, j), i along c0 -> c1, j along c0 -> c3.
       int g[4][4];
       g[0][0] = c[0], g[3][0] = c[1], g[3][3] = c[2], g[0][3] = c[3];
@@ -96,7 +103,9 @@ Mesh SplitFaces3x3(const Mesh& m) {
 struct Bodies {
   std::string error;  // why the rows cannot run
   std::unique_ptr<Engine> engine;
-  Mesh body[2];  // MakeHuman as delivered, split 3 x 3
+  // MakeHuman as delivered; split 3 x 3; split 3 x 3 below its head region
+  // only (the head as delivered).
+  Mesh body[3];
 };
 
 const Bodies& Data() {
@@ -112,6 +121,18 @@ const Bodies& Data() {
     }
     d->body[0] = *mesh;
     d->body[1] = SplitFaces3x3(*mesh);
+    absl::StatusOr<HeadRegion> head = LocateHead(*mesh, HeadOptions());
+    if (!head.ok()) {
+      d->error = std::string(head.status().message());
+      return d;
+    }
+    std::vector<bool> in_region(mesh->num_vertices(), false);
+    for (int v : head->vertices) in_region[v] = true;
+    d->body[2] = SplitFaces3x3(*mesh, [&](int f) {
+      for (int i = 0; i < mesh->faces.arity(f); ++i)
+        if (in_region[mesh->faces.face(f)[i]]) return true;
+      return false;
+    });
     EngineOptions options;
     options.target_cache_bytes = 1;  // each registration evicts the last
     absl::StatusOr<std::unique_ptr<Engine>> engine = Engine::Load(
@@ -213,19 +234,32 @@ void BM_Transfer(benchmark::State& state) {
   SetVertices(state, body);
 }
 
-BENCHMARK(BM_LocateHead)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+// Wall time, and the CPU time of every thread (LibTorch's and ParallelFor's
+// included). A row's peak is read after the rows before it in the same
+// process: run one row a process (--benchmark_filter) for its own peak.
+BENCHMARK(BM_LocateHead)
+    ->DenseRange(0, 2)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Correspondence)
-    ->Arg(0)
-    ->Arg(1)
+    ->DenseRange(0, 2)
     ->Iterations(2)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
     ->Unit(benchmark::kSecond);
 BENCHMARK(BM_RegisterTarget)
-    ->Arg(0)
-    ->Arg(1)
+    ->DenseRange(0, 2)
     ->Iterations(2)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
     ->Unit(benchmark::kSecond);
-BENCHMARK(BM_Transfer)->Arg(0)->Arg(1)->Iterations(2)->Unit(
-    benchmark::kSecond);
+BENCHMARK(BM_Transfer)
+    ->DenseRange(0, 2)
+    ->Iterations(2)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Unit(benchmark::kSecond);
 
 }  // namespace
 }  // namespace nfdt

@@ -7,6 +7,7 @@
 
 #include "Eigen/Geometry"
 #include "core/geometry/mesh.h"
+#include "tests/testing/test_meshes.h"
 
 namespace nfdt::testing {
 
@@ -99,34 +100,8 @@ inline Mesh SlitGrid(int n, double size, bool quads,
 
 // A UV sphere of radius r (closed, triangles), `rings` by `segments`.
 inline Mesh Sphere(int rings, int segments, double r = 80.0) {
-  Mesh m;
-  const int nv = 2 + (rings - 1) * segments;
-  m.positions.resize(nv, 3);
-  m.positions.row(0) << 0, r, 0;
-  for (int i = 1; i < rings; ++i) {
-    const double th = M_PI * i / rings;
-    for (int j = 0; j < segments; ++j) {
-      const double ph = 2 * M_PI * j / segments;
-      m.positions.row(1 + (i - 1) * segments + j)
-          << r * std::sin(th) * std::cos(ph),
-          r * std::cos(th), r * std::sin(th) * std::sin(ph);
-    }
-  }
-  m.positions.row(nv - 1) << 0, -r, 0;
-  auto ring = [&](int i, int j) {
-    return 1 + (i - 1) * segments + (j % segments);
-  };
-  for (int j = 0; j < segments; ++j)
-    m.faces.Add({0, ring(1, j + 1), ring(1, j)});
-  for (int i = 1; i + 1 < rings; ++i) {
-    for (int j = 0; j < segments; ++j) {
-      m.faces.Add({ring(i, j), ring(i, j + 1), ring(i + 1, j + 1)});
-      m.faces.Add({ring(i, j), ring(i + 1, j + 1), ring(i + 1, j)});
-    }
-  }
-  for (int j = 0; j < segments; ++j)
-    m.faces.Add({nv - 1, ring(rings - 1, j), ring(rings - 1, j + 1)});
-  return m;
+  return Ellipsoid(Eigen::RowVector3d::Zero(), Eigen::RowVector3d::Constant(r),
+                   rings, segments);
 }
 
 inline Eigen::Matrix3d RotationXYZ(double ax, double ay, double az) {

@@ -6,46 +6,34 @@
 #include <string>
 #include <vector>
 
+#include "Eigen/Geometry"
 #include "core/geometry/correspondence.h"
 #include "core/geometry/head_region.h"
 #include "core/geometry/shape_checks.h"
 #include "tests/geometry/shared_heads.h"
-#include "tests/geometry/test_meshes.h"
 #include "tests/testing/status_matchers.h"
 #include "tests/testing/test_meshes.h"
 
 namespace nfdt {
 namespace {
 
+using ::nfdt::testing::AppendBodyBelowNeck;
 using ::nfdt::testing::AppendPart;
+using ::nfdt::testing::Ellipsoid;
 using ::nfdt::testing::Faces;
 using ::nfdt::testing::ReadSharedMesh;
 using ::nfdt::testing::RegisteredChecks;
 using ::testing::HasSubstr;
-
-// A closed ellipsoid part (rings x segments, poles along y).
-Mesh Ellipsoid(const Eigen::RowVector3d& centre,
-               const Eigen::RowVector3d& radii) {
-  Mesh m = ::nfdt::testing::Sphere(16, 24, 1.0);
-  m.positions = (m.positions.array().rowwise() * radii.array()).matrix();
-  m.positions.rowwise() += centre;
-  return m;
-}
 
 // A standing figure of ellipsoids in millimetres, +y up, facing +z, feet at
 // y = 0: a head (crown at 1720) ahead of the neck, as a skull sits on the
 // spine, with a jaw and a nose standing out in front, a neck, a torso whose
 // top meets the neck at about 1450, arms, legs.
 Mesh SimpleBody() {
-  Mesh body = Ellipsoid({0, 1610, 25}, {80, 110, 95});  // head
+  Mesh body = Ellipsoid({0, 1610, 25}, {80, 110, 95});         // head
   AppendPart(Ellipsoid({0, 1545, 70}, {50, 45, 55}), &body);   // jaw
   AppendPart(Ellipsoid({0, 1610, 120}, {12, 25, 22}), &body);  // nose
-  AppendPart(Ellipsoid({0, 1480, 0}, {55, 80, 55}), &body);    // neck
-  AppendPart(Ellipsoid({0, 1150, 0}, {180, 300, 110}), &body);  // torso
-  for (double side : {-1.0, 1.0}) {
-    AppendPart(Ellipsoid({side * 230, 1100, 0}, {40, 330, 40}), &body);
-    AppendPart(Ellipsoid({side * 90, 450, 0}, {70, 450, 70}), &body);
-  }
+  AppendBodyBelowNeck(1480, 0, &body);
   return body;
 }
 
@@ -154,6 +142,29 @@ TEST(WholeBodyTest, MakeHumansHeadIsFoundTurnedAnyWay) {
     EXPECT_TRUE(head.front.isApprox(turn.col(2).transpose()))
         << summary.BriefReport();
     EXPECT_EQ(head.unit_mm, kDecimetre) << summary.BriefReport();
+  }
+}
+
+// The ICT head (a head and neck down to the top of the shoulders, cm) is a
+// head, not a body, in any of the 24 turns: found and turned, registered
+// whole.
+TEST(WholeBodyTest, TheIctHeadIsAHeadTurnedAnyWay) {
+  const std::optional<Mesh> ict =
+      ReadSharedMesh("ict-facekit/generic_neutral_mesh.obj");
+  if (!ict) GTEST_SKIP() << "no ICT FaceKit head under ../shared/data";
+  for (const Eigen::Matrix3d& turn : AxisTurns()) {
+    Mesh head = *ict;
+    head.positions = ict->positions * turn.transpose();
+    HeadSummary summary;
+    ASSERT_OK_AND_ASSIGN(HeadRegion h,
+                         LocateHead(head, HeadOptions(), &summary));
+    EXPECT_TRUE(h.neck_found && !h.body) << summary.BriefReport();
+    EXPECT_TRUE(h.up.isApprox(turn.col(1).transpose()))
+        << summary.BriefReport();
+    EXPECT_TRUE(h.front.isApprox(turn.col(2).transpose()))
+        << summary.BriefReport();
+    EXPECT_EQ(h.unit_mm, kCentimetre) << summary.BriefReport();
+    EXPECT_EQ(h.vertices.size(), static_cast<size_t>(head.num_vertices()));
   }
 }
 

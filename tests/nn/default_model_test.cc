@@ -9,14 +9,20 @@
 #include "core/base/status_macros.h"
 #include "core/datagen/patch_model.h"
 #include "core/datagen/projection.h"
+#include "core/geometry/correspondence.h"
 #include "core/geometry/delta_transfer.h"
 #include "core/geometry/metrics.h"
 #include "core/nn/engine.h"
 #include "core/synth/world.h"
 #include "tests/testing/status_matchers.h"
+#include "tests/testing/test_meshes.h"
 
 namespace nfdt {
 namespace {
+
+using ::nfdt::testing::AppendBodyBelowNeck;
+using ::nfdt::testing::AppendPart;
+using ::nfdt::testing::Ellipsoid;
 
 // A regression guard for the shipped artefact, not the quality target. The
 // model recipes/default_model.sh trains (session 15: the identity prior with
@@ -189,6 +195,99 @@ TEST(DefaultModelTest, BeatsDeltaTransferOnHeldOutDatagenPairs) {
       subjects, n.BriefReport().c_str(), de.BriefReport().c_str(),
       n.mean_mm / de.mean_mm);
   EXPECT_LT(n.mean_mm, kMaxPairsRatioToDelta * de.mean_mm);
+}
+
+// Issue 28's eval row: a whole body from the world. The held-out person's
+// face on the irregular tessellation (another topology; the world has its
+// truth) in front of an ellipsoid skull on a body of ellipsoids, the whole
+// figure in decimetres, registered with everything detected. The face must
+// move as the same face registered alone does (within 10% of its error
+// against the truth, nfdt and delta transfer through the registration),
+// the rest not at all.
+TEST(DefaultModelTest, AFaceOnAWholeBodyMovesAsTheFaceAlone) {
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine, LoadDefaultModel());
+  synth::WorldOptions o;
+  o.eval_subjects = 1;
+  const synth::World world(o);
+  const Rig rig = world.TemplateRig();
+  int index = -1;
+  for (int i = 0; i < static_cast<int>(world.eval_cases().size()); ++i)
+    if (world.eval_cases()[i].kind == "irregular" && index < 0) index = i;
+  ASSERT_GE(index, 0) << "no irregular eval case";
+  const synth::EvalCaseResult c = world.GenerateEvalCase(index);
+  const Mesh& face = c.target_neutral;  // mm, the template's frame
+  const Bounds b = ComputeBounds(face.positions);
+  const double w = b.size()[0], h = b.size()[1];
+  const Eigen::RowVector3d centre = 0.5 * (b.min + b.max);
+  Mesh body;  // the face's positions and faces (no UVs), then the rest
+  body.positions = face.positions;
+  body.faces = face.faces;
+  const double skull_z = b.min[2] - 10;
+  AppendPart(Ellipsoid({centre[0], centre[1] + 0.05 * h, skull_z},
+                       {0.52 * w, 0.58 * h, 0.45 * w}),
+             &body);
+  AppendBodyBelowNeck(b.min[1] - 40, skull_z, &body);
+  body.positions /= kDecimetre;
+
+  struct Row {
+    std::string name;
+    std::vector<Eigen::VectorXd> alone, on_body;
+  };
+  std::vector<Row> rows(2);
+  rows[0].name = "nfdt";
+  rows[1].name = "delta";
+  // nfdt: the engine, the face's rows of the body's result in mm.
+  ASSERT_OK_AND_ASSIGN(std::string face_id, engine->RegisterTarget(face));
+  ASSERT_OK_AND_ASSIGN(std::string body_id, engine->RegisterTarget(body));
+  ASSERT_OK_AND_ASSIGN(std::string face_report, engine->TargetReport(face_id));
+  std::printf("face alone: %s\n", face_report.c_str());
+  ASSERT_OK_AND_ASSIGN(std::string report, engine->TargetReport(body_id));
+  std::printf("face on a body: %s\n", report.c_str());
+  EXPECT_NE(report.find("head: whole body, up +y (found), front +z (found)"),
+            std::string::npos);
+  EXPECT_NE(report.find("alignment: units dm"), std::string::npos);
+  ASSERT_OK_AND_ASSIGN(std::vector<Positions> alone,
+                       engine->Transfer(face_id, c.template_frames));
+  ASSERT_OK_AND_ASSIGN(std::vector<Positions> on_body,
+                       engine->Transfer(body_id, c.template_frames));
+  std::vector<Positions> alone_mm, on_body_mm;
+  for (size_t f = 0; f < alone.size(); ++f) {
+    alone_mm.push_back(face.positions + alone[f]);
+    on_body_mm.push_back(
+        kDecimetre *
+        (body.positions + on_body[f]).topRows(face.num_vertices()));
+    EXPECT_EQ(on_body[f].bottomRows(body.num_vertices() - face.num_vertices())
+                  .cwiseAbs()
+                  .maxCoeff(),
+              0.0)
+        << "frame " << f << " moves the skull or the body";
+  }
+  ASSERT_OK_AND_ASSIGN(rows[0].alone, PerFrameErrors(alone_mm, c.ground_truth));
+  ASSERT_OK_AND_ASSIGN(rows[0].on_body,
+                       PerFrameErrors(on_body_mm, c.ground_truth));
+  // Delta transfer through each registration.
+  for (const Mesh* target : std::vector<const Mesh*>{&face, &body}) {
+    ASSERT_OK_AND_ASSIGN(
+        Correspondence corr,
+        ComputeCorrespondence(rig.neutral, *target, CorrespondenceOptions()));
+    ASSERT_OK_AND_ASSIGN(std::vector<Positions> moved,
+                         DeltaTransfer(corr, rig.neutral.positions,
+                                       c.template_frames, target->positions));
+    const double to_mm = target == &face ? 1.0 : kDecimetre;
+    for (Positions& m : moved)
+      m = to_mm * m.topRows(face.num_vertices()).eval();
+    ASSERT_OK_AND_ASSIGN(auto e, PerFrameErrors(moved, c.ground_truth));
+    (target == &face ? rows[1].alone : rows[1].on_body) = e;
+  }
+  for (const Row& r : rows) {
+    const ErrorStats a = SummarizeErrors(r.alone), on = SummarizeErrors(r.on_body);
+    std::printf(
+        "eval row, %s (%s, %zu frames): face alone %.4f mm, face on a "
+        "whole body in dm %.4f mm (ratio %.3f)\n",
+        world.eval_cases()[index].name.c_str(), r.name.c_str(),
+        r.alone.size(), a.mean_mm, on.mean_mm, on.mean_mm / a.mean_mm);
+    EXPECT_LT(on.mean_mm, 1.1 * a.mean_mm) << r.name;
+  }
 }
 
 }  // namespace
