@@ -229,37 +229,26 @@ void BM_Transfer(benchmark::State& state) {
   }
   state.counters["peak_MiB"] = PeakRssMiB();
   state.counters["frames/s"] = benchmark::Counter(
-      static_cast<double>(frames.size()), benchmark::Counter::kIsRate);
+      static_cast<double>(frames.size()),
+      benchmark::Counter::kIsIterationInvariantRate);
   state.counters["moved"] = moved;  // vertices the first shape moves
   SetVertices(state, body);
 }
 
-// Wall time, and the CPU time of every thread (LibTorch's and ParallelFor's
-// included). A row's peak is read after the rows before it in the same
-// process: run one row a process (--benchmark_filter) for its own peak.
-BENCHMARK(BM_LocateHead)
-    ->DenseRange(0, 2)
-    ->MeasureProcessCPUTime()
-    ->UseRealTime()
-    ->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Correspondence)
-    ->DenseRange(0, 2)
-    ->Iterations(2)
-    ->MeasureProcessCPUTime()
-    ->UseRealTime()
-    ->Unit(benchmark::kSecond);
-BENCHMARK(BM_RegisterTarget)
-    ->DenseRange(0, 2)
-    ->Iterations(2)
-    ->MeasureProcessCPUTime()
-    ->UseRealTime()
-    ->Unit(benchmark::kSecond);
-BENCHMARK(BM_Transfer)
-    ->DenseRange(0, 2)
-    ->Iterations(2)
-    ->MeasureProcessCPUTime()
-    ->UseRealTime()
-    ->Unit(benchmark::kSecond);
+// The three bodies; wall time, and the CPU time of every thread (LibTorch's
+// and ParallelFor's included). A row's peak is read after the rows before
+// it in the same process: run one row a process (--benchmark_filter) for
+// its own peak.
+void Bodies3(benchmark::internal::Benchmark* b) {
+  b->DenseRange(0, 2)->MeasureProcessCPUTime()->UseRealTime();
+}
+BENCHMARK(BM_LocateHead)->Apply(Bodies3)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Correspondence)->Apply(Bodies3)->Iterations(2)->Unit(
+    benchmark::kSecond);
+BENCHMARK(BM_RegisterTarget)->Apply(Bodies3)->Iterations(2)->Unit(
+    benchmark::kSecond);
+BENCHMARK(BM_Transfer)->Apply(Bodies3)->Iterations(2)->Unit(
+    benchmark::kSecond);
 
 }  // namespace
 }  // namespace nfdt
