@@ -62,6 +62,9 @@ absl::Status HeadOptions::Validate() const {
         "shoulder_ratio > 1, "
         "shoulder_reach > 0, max_offset > 0, 0 < max_head_fraction <= 1, "
         "0 < min_head_aspect < max_head_aspect");
+  if (!(min_face_asymmetry >= 0) || !std::isfinite(min_face_asymmetry))
+    return absl::InvalidArgumentError(
+        "head: min_face_asymmetry must be finite and >= 0");
   if (!(min_body_heads > 0) || !(crop_below_neck > 0) ||
       !std::isfinite(min_body_heads) || !std::isfinite(crop_below_neck))
     return absl::InvalidArgumentError(
@@ -287,6 +290,96 @@ double Smoothstep01(double t) {
 
 }  // namespace
 
+namespace {
+
+// HeadRegion::up and its cross-sections: given, or the coordinate axis (and
+// sign) with a neck; of several, the shortest head, then the delivery
+// conventions (+y, +z). `neck` is empty when none is found.
+CrossSections ChooseUp(const Positions& p, const EdgeList& edges,
+                       const HeadOptions& options, HeadRegion* h,
+                       std::optional<Neck>* neck) {
+  std::vector<Eigen::RowVector3d> candidates;
+  if (!options.up.isZero()) {
+    candidates.push_back(options.up.normalized());
+    h->up_source = HeadRegion::Source::kGiven;
+  } else {
+    candidates = {Eigen::RowVector3d(0, 1, 0),  Eigen::RowVector3d(0, 0, 1),
+                  Eigen::RowVector3d(0, -1, 0), Eigen::RowVector3d(0, 0, -1),
+                  Eigen::RowVector3d(1, 0, 0),  Eigen::RowVector3d(-1, 0, 0)};
+  }
+  std::optional<CrossSections> chosen;
+  for (const Eigen::RowVector3d& up : candidates) {
+    Eigen::RowVector3d a, b;
+    Complement(up, &a, &b);
+    CrossSections s = ComputeCrossSections(p, edges, up, a, b, options.levels);
+    std::optional<Neck> found = FindNeck(s, options);
+    const bool better =
+        !chosen ||
+        (found && (!*neck || found->fraction < (*neck)->fraction - 1e-9));
+    if (!better) continue;
+    *neck = found;
+    chosen = std::move(s);
+    h->up = up;
+  }
+  if (*neck && h->up_source != HeadRegion::Source::kGiven)
+    h->up_source = HeadRegion::Source::kFound;
+  return *std::move(chosen);
+}
+
+// HeadRegion::front: given, the side the lower head stands out on (with a
+// neck), or the convention for the up axis (+z; -y for z up, as Blender's).
+absl::Status ChooseFront(const CrossSections& s,
+                         const std::optional<Neck>& neck,
+                         const HeadOptions& options, HeadRegion* h) {
+  if (!options.front.isZero()) {
+    const Eigen::RowVector3d f =
+        options.front - options.front.dot(h->up) * h->up;
+    if (!(f.norm() > 1e-6 * options.front.norm()))
+      return absl::InvalidArgumentError(
+          "head: the front direction is parallel to up");
+    h->front = f.normalized();
+    h->front_source = HeadRegion::Source::kGiven;
+    return absl::OkStatus();
+  }
+  const Eigen::RowVector3d convention = std::abs(h->up[2]) > 0.9
+                                            ? Eigen::RowVector3d(0, -1, 0)
+                                            : Eigen::RowVector3d(0, 0, 1);
+  h->front = (convention - convention.dot(h->up) * h->up).normalized();
+  if (!neck) return absl::OkStatus();
+  const Eigen::Vector2d asym = Asymmetry(s, *neck);
+  const int k = std::abs(asym[0]) >= std::abs(asym[1]) ? 0 : 1;
+  const double strong = std::abs(asym[k]), weak = std::abs(asym[1 - k]);
+  if (strong >= options.min_face_asymmetry && strong >= 2 * weak) {
+    h->front = (asym[k] > 0 ? 1.0 : -1.0) * (k == 0 ? s.a : s.b);
+    h->front_source = HeadRegion::Source::kFound;
+  }
+  return absl::OkStatus();
+}
+
+// Units, body or head, and the region's vertices with their fade.
+void ChooseRegion(const Positions& p, const HeadOptions& options,
+                  bool neck_found, HeadRegion* h) {
+  if (options.target_unit_mm > 0) {
+    h->unit_mm = options.target_unit_mm;
+  } else if (neck_found) {
+    h->unit_mm = UnitsFromHead(h->head_height, options.reference_head_mm);
+    h->unit_detected = true;
+  }
+  h->body = neck_found &&
+            h->neck - h->bottom >= options.min_body_heads * h->head_height;
+  h->cut = h->body ? h->neck - options.crop_below_neck * h->head_height
+                   : h->bottom;
+  const Eigen::VectorXd u = p * h->up.transpose();
+  for (int v = 0; v < static_cast<int>(p.rows()); ++v) {
+    if (h->body && u[v] < h->cut) continue;
+    h->vertices.push_back(v);
+    h->fade.push_back(
+        h->body ? Smoothstep01((u[v] - h->cut) / (h->neck - h->cut)) : 1.0);
+  }
+}
+
+}  // namespace
+
 absl::StatusOr<HeadRegion> LocateHead(const Mesh& target,
                                       const HeadOptions& options,
                                       HeadSummary* summary) {
@@ -298,94 +391,20 @@ absl::StatusOr<HeadRegion> LocateHead(const Mesh& target,
     return absl::InvalidArgumentError(
         "head: the target has a non-finite coordinate");
   HeadRegion h;
-  const EdgeList edges = Edges(target.faces);
-  const Positions& p = target.positions;
-  // The up direction: given, or the coordinate axis (and sign) with a neck;
-  // of several, the shortest head, then the delivery conventions (+y, +z).
-  std::optional<CrossSections> sections;
   std::optional<Neck> neck;
-  if (!options.up.isZero()) {
-    h.up = options.up.normalized();
-    h.up_source = HeadRegion::Source::kGiven;
-    Eigen::RowVector3d a, b;
-    Complement(h.up, &a, &b);
-    sections = ComputeCrossSections(p, edges, h.up, a, b, options.levels);
-    neck = FindNeck(*sections, options);
-  } else {
-    for (const Eigen::RowVector3d& up :
-         {Eigen::RowVector3d(0, 1, 0), Eigen::RowVector3d(0, 0, 1),
-          Eigen::RowVector3d(0, -1, 0), Eigen::RowVector3d(0, 0, -1),
-          Eigen::RowVector3d(1, 0, 0), Eigen::RowVector3d(-1, 0, 0)}) {
-      Eigen::RowVector3d a, b;
-      Complement(up, &a, &b);
-      CrossSections s =
-          ComputeCrossSections(p, edges, up, a, b, options.levels);
-      std::optional<Neck> found = FindNeck(s, options);
-      if (found && (!neck || found->fraction < neck->fraction - 1e-9)) {
-        neck = found;
-        sections = std::move(s);
-        h.up = up;
-      }
-    }
-    if (neck) h.up_source = HeadRegion::Source::kFound;
-    if (!neck) {
-      Eigen::RowVector3d a, b;
-      Complement(h.up, &a, &b);
-      sections = ComputeCrossSections(p, edges, h.up, a, b, options.levels);
-    }
-  }
-  const CrossSections& s = *sections;
+  const CrossSections s =
+      ChooseUp(target.positions, Edges(target.faces), options, &h, &neck);
   h.top = s.top;
   h.bottom = s.bottom;
   h.neck_found = neck.has_value();
   h.neck = neck ? s.Level(neck->level) : s.bottom;
   h.head_height = neck ? neck->head_height : s.top - s.bottom;
   h.neck_width = neck ? s.Width(neck->level) : 0;
-
-  // The face's direction: given, the side the lower head stands out on,
-  // or the convention for the up axis (+z; -y for z up, as Blender's).
-  if (!options.front.isZero()) {
-    const Eigen::RowVector3d f =
-        options.front - options.front.dot(h.up) * h.up;
-    if (!(f.norm() > 1e-6 * options.front.norm()))
-      return absl::InvalidArgumentError(
-          "head: the front direction is parallel to up");
-    h.front = f.normalized();
-    h.front_source = HeadRegion::Source::kGiven;
-  } else {
-    h.front = std::abs(h.up[2]) > 0.9 ? Eigen::RowVector3d(0, -1, 0)
-                                      : Eigen::RowVector3d(0, 0, 1);
-    h.front = (h.front - h.front.dot(h.up) * h.up).normalized();
-    if (neck) {
-      const Eigen::Vector2d asym = Asymmetry(s, *neck);
-      const int k = std::abs(asym[0]) >= std::abs(asym[1]) ? 0 : 1;
-      const double strong = std::abs(asym[k]), weak = std::abs(asym[1 - k]);
-      if (strong >= 0.05 && strong >= 2 * weak) {
-        h.front = (asym[k] > 0 ? 1.0 : -1.0) * (k == 0 ? s.a : s.b);
-        h.front_source = HeadRegion::Source::kFound;
-      }
-    }
-  }
-  const Eigen::RowVector3d left = h.up.cross(h.front);
-  h.rotation.row(0) = left;
+  NFDT_RETURN_IF_ERROR(ChooseFront(s, neck, options, &h));
+  h.rotation.row(0) = h.up.cross(h.front);  // the face's left, +x
   h.rotation.row(1) = h.up;
   h.rotation.row(2) = h.front;
-
-  if (options.target_unit_mm > 0) {
-    h.unit_mm = options.target_unit_mm;
-  } else if (neck) {
-    h.unit_mm = UnitsFromHead(h.head_height, options.reference_head_mm);
-    h.unit_detected = true;
-  }
-  h.body = neck && h.neck - h.bottom >= options.min_body_heads * h.head_height;
-  h.cut = h.body ? h.neck - options.crop_below_neck * h.head_height : h.bottom;
-  const Eigen::VectorXd u = p * h.up.transpose();
-  for (int v = 0; v < target.num_vertices(); ++v) {
-    if (h.body && u[v] < h.cut) continue;
-    h.vertices.push_back(v);
-    h.fade.push_back(h.body ? Smoothstep01((u[v] - h.cut) / (h.neck - h.cut))
-                            : 1.0);
-  }
+  ChooseRegion(target.positions, options, h.neck_found, &h);
   if (summary) {
     summary->region = h;
     summary->target_vertices = target.num_vertices();

@@ -62,6 +62,11 @@ struct HeadOptions {
   double max_offset = 0.25;
   double max_head_fraction = 0.8;
   double min_head_aspect = 0.8, max_head_aspect = 2.5;
+  // The face's side: over the lower half of the head, how far it stands out
+  // ahead of the neck's centre against behind it, in head heights, along
+  // each axis across up (0.3 to 0.4 on real heads, 0 across the face); at
+  // least this, and twice the other axis', or the convention is kept.
+  double min_face_asymmetry = 0.05;
   // A body: the mesh goes on below the neck for at least `min_body_heads`
   // crown-to-neck heights. Only then is the head region a part of the mesh,
   // reaching `crop_below_neck` heights below the neck; a head or a bust is
