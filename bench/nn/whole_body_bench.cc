@@ -155,14 +155,23 @@ TargetOptions Registration(int iteration) {
   return options;
 }
 
-void SetVertices(benchmark::State& state, const Mesh& body) {
+// The row's body (labelled with its vertex count), or nullptr with the row
+// skipped and the reason said.
+const Mesh* RowBody(benchmark::State& state) {
+  const Bodies& d = Data();
+  if (!d.error.empty()) {
+    state.SkipWithError(d.error.c_str());
+    return nullptr;
+  }
+  const Mesh& body = d.body[state.range(0)];
   state.SetLabel(absl::StrCat(body.num_vertices(), " vertices"));
+  return &body;
 }
 
 void BM_LocateHead(benchmark::State& state) {
-  const Bodies& d = Data();
-  if (!d.error.empty()) return state.SkipWithError(d.error.c_str());
-  const Mesh& body = d.body[state.range(0)];
+  const Mesh* row = RowBody(state);
+  if (row == nullptr) return;
+  const Mesh& body = *row;
   ResetPeak();
   for (auto _ : state) {
     absl::StatusOr<HeadRegion> head = LocateHead(body, HeadOptions());
@@ -171,13 +180,13 @@ void BM_LocateHead(benchmark::State& state) {
     state.counters["region"] = static_cast<double>(head->vertices.size());
   }
   state.counters["peak_MiB"] = PeakRssMiB();
-  SetVertices(state, body);
 }
 
 void BM_Correspondence(benchmark::State& state) {
+  const Mesh* row = RowBody(state);
+  if (row == nullptr) return;
+  const Mesh& body = *row;
   const Bodies& d = Data();
-  if (!d.error.empty()) return state.SkipWithError(d.error.c_str());
-  const Mesh& body = d.body[state.range(0)];
   const Mesh& tmpl = d.engine->template_rig().neutral;
   ResetPeak();
   for (auto _ : state) {
@@ -188,13 +197,13 @@ void BM_Correspondence(benchmark::State& state) {
         static_cast<double>(c->CoveredVertices().size());
   }
   state.counters["peak_MiB"] = PeakRssMiB();
-  SetVertices(state, body);
 }
 
 void BM_RegisterTarget(benchmark::State& state) {
+  const Mesh* row = RowBody(state);
+  if (row == nullptr) return;
+  const Mesh& body = *row;
   const Bodies& d = Data();
-  if (!d.error.empty()) return state.SkipWithError(d.error.c_str());
-  const Mesh& body = d.body[state.range(0)];
   ResetPeak();
   int iteration = 0;
   for (auto _ : state) {
@@ -203,14 +212,14 @@ void BM_RegisterTarget(benchmark::State& state) {
     if (!id.ok()) return state.SkipWithError(id.status().ToString().c_str());
   }
   state.counters["peak_MiB"] = PeakRssMiB();
-  SetVertices(state, body);
 }
 
 // The model's rig (26 shapes) as frames, one Transfer call per iteration.
 void BM_Transfer(benchmark::State& state) {
+  const Mesh* row = RowBody(state);
+  if (row == nullptr) return;
+  const Mesh& body = *row;
   const Bodies& d = Data();
-  if (!d.error.empty()) return state.SkipWithError(d.error.c_str());
-  const Mesh& body = d.body[state.range(0)];
   std::vector<Positions> frames;
   for (const Blendshape& s : d.engine->template_rig().shapes)
     frames.push_back(s.positions);
@@ -232,7 +241,6 @@ void BM_Transfer(benchmark::State& state) {
       static_cast<double>(frames.size()),
       benchmark::Counter::kIsIterationInvariantRate);
   state.counters["moved"] = moved;  // vertices the first shape moves
-  SetVertices(state, body);
 }
 
 // The three bodies; wall time, and the CPU time of every thread (LibTorch's

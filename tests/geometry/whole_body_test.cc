@@ -122,6 +122,23 @@ TEST(LocateHeadTest, GivenDirectionsAreTakenAsGiven) {
   EXPECT_EQ(DirectionName(minus_z), "-z");
 }
 
+// `mesh` turned by `turn` (AxisTurns) and located: what was found, for
+// the caller's expectations, with the turn's up and front checked.
+HeadRegion LocateTurned(const Mesh& mesh, const Eigen::Matrix3d& turn,
+                        std::string* report) {
+  Mesh turned = mesh;
+  turned.positions = mesh.positions * turn.transpose();
+  HeadSummary summary;
+  absl::StatusOr<HeadRegion> head =
+      LocateHead(turned, HeadOptions(), &summary);
+  EXPECT_OK(head.status());
+  if (!head.ok()) return HeadRegion();
+  *report = summary.BriefReport();
+  EXPECT_TRUE(head->up.isApprox(turn.col(1).transpose())) << *report;
+  EXPECT_TRUE(head->front.isApprox(turn.col(2).transpose())) << *report;
+  return *std::move(head);
+}
+
 constexpr char kMakeHuman[] = "makehuman/makehuman_character.obj";
 
 // The MakeHuman character (decimetres, +y up, facing +z, eyes, teeth and
@@ -130,18 +147,11 @@ TEST(WholeBodyTest, MakeHumansHeadIsFoundTurnedAnyWay) {
   const std::optional<Mesh> mh = ReadSharedMesh(kMakeHuman);
   if (!mh) GTEST_SKIP() << "no " << kMakeHuman << " under ../shared/data";
   for (const Eigen::Matrix3d& turn : AxisTurns()) {
-    Mesh body = *mh;
-    body.positions = mh->positions * turn.transpose();
-    HeadSummary summary;
-    ASSERT_OK_AND_ASSIGN(HeadRegion head,
-                         LocateHead(body, HeadOptions(), &summary));
-    if (turn.isIdentity()) std::printf("%s\n", summary.BriefReport().c_str());
-    EXPECT_TRUE(head.body) << summary.BriefReport();
-    EXPECT_TRUE(head.up.isApprox(turn.col(1).transpose()))
-        << summary.BriefReport();
-    EXPECT_TRUE(head.front.isApprox(turn.col(2).transpose()))
-        << summary.BriefReport();
-    EXPECT_EQ(head.unit_mm, kDecimetre) << summary.BriefReport();
+    std::string report;
+    const HeadRegion head = LocateTurned(*mh, turn, &report);
+    if (turn.isIdentity()) std::printf("%s\n", report.c_str());
+    EXPECT_TRUE(head.body) << report;
+    EXPECT_EQ(head.unit_mm, kDecimetre) << report;
   }
 }
 
@@ -153,18 +163,11 @@ TEST(WholeBodyTest, TheIctHeadIsAHeadTurnedAnyWay) {
       ReadSharedMesh("ict-facekit/generic_neutral_mesh.obj");
   if (!ict) GTEST_SKIP() << "no ICT FaceKit head under ../shared/data";
   for (const Eigen::Matrix3d& turn : AxisTurns()) {
-    Mesh head = *ict;
-    head.positions = ict->positions * turn.transpose();
-    HeadSummary summary;
-    ASSERT_OK_AND_ASSIGN(HeadRegion h,
-                         LocateHead(head, HeadOptions(), &summary));
-    EXPECT_TRUE(h.neck_found && !h.body) << summary.BriefReport();
-    EXPECT_TRUE(h.up.isApprox(turn.col(1).transpose()))
-        << summary.BriefReport();
-    EXPECT_TRUE(h.front.isApprox(turn.col(2).transpose()))
-        << summary.BriefReport();
-    EXPECT_EQ(h.unit_mm, kCentimetre) << summary.BriefReport();
-    EXPECT_EQ(h.vertices.size(), static_cast<size_t>(head.num_vertices()));
+    std::string report;
+    const HeadRegion h = LocateTurned(*ict, turn, &report);
+    EXPECT_TRUE(h.neck_found && !h.body) << report;
+    EXPECT_EQ(h.unit_mm, kCentimetre) << report;
+    EXPECT_EQ(h.vertices.size(), static_cast<size_t>(ict->num_vertices()));
   }
 }
 

@@ -6,13 +6,7 @@
 set -u
 nfdt=$1
 model=$2
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-fail() {
-  echo "FAIL: $*" >&2
-  failures=$((failures + 1))
-}
+. "$(dirname "$0")/test_lib.sh"
 
 # Two small worlds: seed 4242's template lies about 1 mm from the model's;
 # test world 1 of seed 1 is the model's template with new people.

@@ -17,13 +17,7 @@ if [ ! -f "$body" ]; then
   echo "skipped: no $body (set NFDT_SHARED_DATA_DIR)"
   exit 77
 fi
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-fail() {
-  echo "FAIL: $*" >&2
-  failures=$((failures + 1))
-}
+. "$(dirname "$0")/test_lib.sh"
 
 # still OUT_DIR CUT: every mesh in OUT_DIR has the neutral's vertex lines
 # (neutral.obj there, else the input) wherever the neutral's y is below CUT.
