@@ -2,6 +2,7 @@
 
 #include <exception>
 #include <new>
+#include <set>
 #include <utility>
 #include <vector>
 
@@ -52,90 +53,94 @@ BatcherStats InferenceWorker::stats() const {
 }
 
 void InferenceWorker::Loop() {
+  std::vector<FrameWork> batch;
+  while (NextBatch(&batch)) {
+    if (!batch.empty()) Run(batch);
+  }
+}
+
+bool InferenceWorker::NextBatch(std::vector<FrameWork>* batch) {
   const auto max_wait =
       std::chrono::duration_cast<std::chrono::steady_clock::duration>(
           std::chrono::duration<double, std::milli>(options_.max_wait_ms));
   const auto idle =
       std::chrono::duration_cast<std::chrono::steady_clock::duration>(
           std::chrono::duration<double>(options_.idle_release_s));
-  while (true) {
-    std::vector<FrameWork> batch;
-    {
-      std::unique_lock<std::mutex> lock(mu_);
-      const auto has_work = [&] { return stopping_ || !queue_.empty(); };
-      while (!has_work()) {
-        if (options_.idle_release_s > 0 && worked_since_release_) {
-          if (cv_.wait_for(lock, idle, has_work)) break;
-          // Idle since the last batch: hand the kept heap back.
-          worked_since_release_ = false;
-          ++stats_.memory_releases;
-          lock.unlock();
-          const long long bytes = ReleaseFreedMemory();
-          if (options_.on_release) options_.on_release(bytes);
-          lock.lock();
-        } else {
-          cv_.wait(lock, has_work);
-        }
-      }
-      if (queue_.empty()) return;  // stopping and drained
-      // Wait for the batch to fill, at most max_wait after its first frame.
-      const auto deadline = queue_.front().first + max_wait;
-      cv_.wait_until(lock, deadline, [&] {
-        return stopping_ ||
-               static_cast<int>(queue_.size()) >= options_.max_batch;
-      });
-      while (!queue_.empty() &&
-             static_cast<int>(batch.size()) < options_.max_batch) {
-        FrameWork work = std::move(queue_.front().second);
-        queue_.pop_front();
-        if (work.cancelled && work.cancelled->load()) {
-          ++stats_.dropped;
-          continue;
-        }
-        batch.push_back(std::move(work));
-      }
-      if (batch.empty()) continue;
-      worked_since_release_ = true;
-      stats_.frames += batch.size();
-      ++stats_.batches;
+  batch->clear();
+  std::unique_lock<std::mutex> lock(mu_);
+  const auto has_work = [&] { return stopping_ || !queue_.empty(); };
+  while (!has_work()) {
+    if (options_.idle_release_s > 0 && worked_since_release_) {
+      if (cv_.wait_for(lock, idle, has_work)) break;
+      // Idle since the last batch: hand the kept heap back.
+      worked_since_release_ = false;
+      ++stats_.memory_releases;
+      lock.unlock();
+      const long long bytes = ReleaseFreedMemory();
+      if (options_.on_release) options_.on_release(bytes);
+      lock.lock();
+    } else {
+      cv_.wait(lock, has_work);
     }
-    // The engine takes one target per call: group the batch by target,
-    // keeping each stream's frames in order (a stream has one target).
-    std::vector<bool> taken(batch.size(), false);
-    for (size_t i = 0; i < batch.size(); ++i) {
-      if (taken[i]) continue;
-      std::vector<size_t> members;
-      std::vector<Positions> frames;
-      for (size_t j = i; j < batch.size(); ++j) {
-        if (!taken[j] && batch[j].target_id == batch[i].target_id) {
-          taken[j] = true;
-          members.push_back(j);
-          frames.push_back(std::move(batch[j].template_frame));
-        }
-      }
-      absl::StatusOr<std::vector<Positions>> result =
-          absl::InternalError("engine call did not run");
-      try {
-        result = engine_->Transfer(batch[i].target_id, frames);
-      } catch (const std::bad_alloc&) {
-        result = absl::ResourceExhaustedError("engine: out of memory");
-      } catch (const std::exception& e) {
-        result = absl::InternalError(
-            absl::StrCat("engine: unexpected exception: ", e.what()));
-      }
-      if (result.ok() && result->size() != frames.size()) {
-        result = absl::InternalError(absl::StrCat(
-            "engine returned ", result->size(), " frames for ", frames.size()));
-      }
-      for (size_t k = 0; k < members.size(); ++k) {
-        FrameWork& work = batch[members[k]];
-        if (work.cancelled && work.cancelled->load()) continue;
-        if (result.ok()) {
-          work.done(std::move((*result)[k]));
-        } else {
-          work.done(result.status());
-        }
-      }
+  }
+  if (queue_.empty()) return false;  // stopping and drained
+  // Wait for the batch to fill, at most max_wait after its first frame.
+  const auto deadline = queue_.front().first + max_wait;
+  cv_.wait_until(lock, deadline, [&] {
+    return stopping_ || static_cast<int>(queue_.size()) >= options_.max_batch;
+  });
+  while (!queue_.empty() &&
+         static_cast<int>(batch->size()) < options_.max_batch) {
+    FrameWork work = std::move(queue_.front().second);
+    queue_.pop_front();
+    if (work.cancelled && work.cancelled->load()) {
+      ++stats_.dropped;
+      continue;
+    }
+    batch->push_back(std::move(work));
+  }
+  if (batch->empty()) return true;
+  std::set<std::string> targets;
+  for (const FrameWork& work : *batch) targets.insert(work.target_id);
+  worked_since_release_ = true;
+  stats_.frames += batch->size();
+  ++stats_.batches;
+  if (targets.size() > 1) ++stats_.multi_target_batches;
+  lock.unlock();
+  if (options_.on_batch)
+    options_.on_batch(static_cast<int>(batch->size()),
+                      static_cast<int>(targets.size()));
+  return true;
+}
+
+void InferenceWorker::Run(std::vector<FrameWork>& batch) {
+  // One call for every target in the batch: the engine computes each frame
+  // on its own, so a frame's answer does not depend on its company.
+  std::vector<TargetFrame> frames;
+  frames.reserve(batch.size());
+  for (FrameWork& work : batch)
+    frames.push_back({work.target_id, std::move(work.template_frame)});
+  std::vector<absl::StatusOr<Positions>> results;
+  absl::Status failed;
+  try {
+    results = engine_->TransferBatch(frames);
+  } catch (const std::bad_alloc&) {
+    failed = absl::ResourceExhaustedError("engine: out of memory");
+  } catch (const std::exception& e) {
+    failed = absl::InternalError(
+        absl::StrCat("engine: unexpected exception: ", e.what()));
+  }
+  if (failed.ok() && results.size() != frames.size()) {
+    failed = absl::InternalError(absl::StrCat(
+        "engine returned ", results.size(), " frames for ", frames.size()));
+  }
+  for (size_t k = 0; k < batch.size(); ++k) {
+    FrameWork& work = batch[k];
+    if (work.cancelled && work.cancelled->load()) continue;
+    if (failed.ok()) {
+      work.done(std::move(results[k]));
+    } else {
+      work.done(failed);
     }
   }
 }

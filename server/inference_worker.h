@@ -1,8 +1,10 @@
 // The dynamic batcher between all Retarget streams and the engine: one worker
-// thread per device takes frames from every stream, forms batches (up to
-// `max_batch` frames, waiting at most `max_wait` for a batch to fill, like
-// Triton's dynamic batcher) and answers each frame through its callback, in
-// submission order. Frames of a cancelled stream are dropped unanswered.
+// thread per device takes frames from every stream, whatever their targets,
+// forms batches (up to `max_batch` frames, waiting at most `max_wait` for a
+// batch to fill, like Triton's dynamic batcher), makes one engine call per
+// batch (Engine::TransferBatch: each frame's result the same whatever the
+// batch) and answers each frame through its callback, in submission order.
+// Frames of a cancelled stream are dropped unanswered.
 #ifndef NFDT_SERVER_INFERENCE_WORKER_H_
 #define NFDT_SERVER_INFERENCE_WORKER_H_
 
@@ -15,6 +17,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
@@ -31,6 +34,9 @@ struct BatcherOptions {
   double idle_release_s = 10;
   // Told how many bytes each idle release gave back; may be null.
   std::function<void(long long bytes)> on_release;
+  // Told the frames and distinct targets of each engine call, before it
+  // runs; may be null.
+  std::function<void(int frames, int targets)> on_batch;
   absl::Status Validate() const;
 };
 
@@ -44,9 +50,10 @@ struct FrameWork {
 };
 
 struct BatcherStats {
-  long long frames = 0;
-  long long batches = 0;
-  long long dropped = 0;  // frames of cancelled streams
+  long long frames = 0;   // sent to the engine
+  long long batches = 0;  // engine calls; frames / batches: the mean batch
+  long long multi_target_batches = 0;  // calls carrying several targets
+  long long dropped = 0;               // frames of cancelled streams
   long long memory_releases = 0;
 };
 
@@ -64,6 +71,12 @@ class InferenceWorker {
 
  private:
   void Loop();
+  // Waits for work (releasing kept memory when idle long enough), then
+  // takes up to max_batch frames of live streams into `batch` (maybe none,
+  // when all were cancelled); false once stopping and drained.
+  bool NextBatch(std::vector<FrameWork>* batch);
+  // One engine call for the batch; answers every frame not cancelled.
+  void Run(std::vector<FrameWork>& batch);
 
   Engine* engine_;
   BatcherOptions options_;

@@ -58,6 +58,9 @@ absl::Status RetargetServer::Impl::Start() {
     Log(absl::StrFormat("idle: released %.1f MiB of kept heap",
                         bytes / 1048576.0));
   };
+  batcher.on_batch = [this](int frames, int targets) {
+    metrics_.ObserveBatch(frames, targets);
+  };
   worker_ = std::make_unique<InferenceWorker>(engine_.get(), batcher);
   heavy_ = std::make_unique<BoundedExecutor>("registration",
                                              options_.registration_threads,

@@ -45,11 +45,11 @@ MHD_Result Answer(void* cls, MHD_Connection* connection, const char* url,
 
 }  // namespace
 
-void Metrics::Histogram::Observe(double seconds) {
+void Metrics::Histogram::Observe(double value) {
   size_t b = 0;
-  while (b < kBuckets.size() && seconds > kBuckets[b]) ++b;
+  while (b < bounds.size() && value > bounds[b]) ++b;
   ++counts[b];
-  sum += seconds;
+  sum += value;
   ++count;
 }
 
@@ -70,16 +70,22 @@ void Metrics::ObserveFrameLatency(double seconds) {
   frame_seconds_.Observe(seconds);
 }
 
+void Metrics::ObserveBatch(int frames, int targets) {
+  std::lock_guard<std::mutex> lock(mu_);
+  batch_frames_.Observe(frames);
+  batch_targets_.Observe(targets);
+}
+
 void Metrics::RenderHistogram(const std::string& name,
                               const std::string& labels, const Histogram& h,
                               std::string* out) {
   const std::string sep = labels.empty() ? "" : ",";
   long long cumulative = 0;
-  for (size_t b = 0; b <= kBuckets.size(); ++b) {
+  for (size_t b = 0; b <= h.bounds.size(); ++b) {
     cumulative += h.counts[b];
     absl::StrAppend(out, name, "_bucket{", labels, sep, "le=\"",
-                    b < kBuckets.size() ? Number(kBuckets[b]) : "+Inf", "\"} ",
-                    cumulative, "\n");
+                    b < h.bounds.size() ? Number(h.bounds[b]) : "+Inf",
+                    "\"} ", cumulative, "\n");
   }
   const std::string braces =
       labels.empty() ? "" : absl::StrCat("{", labels, "}");
@@ -118,6 +124,15 @@ std::string Metrics::Render(const std::vector<Gauge>& gauges) const {
         "answer being queued for the client.\n"
         "# TYPE nfdt_frame_latency_seconds histogram\n";
     RenderHistogram("nfdt_frame_latency_seconds", "", frame_seconds_, &out);
+    out +=
+        "# HELP nfdt_batch_frames Frames per engine call of the batcher "
+        "(sum / count: the mean batch).\n"
+        "# TYPE nfdt_batch_frames histogram\n";
+    RenderHistogram("nfdt_batch_frames", "", batch_frames_, &out);
+    out +=
+        "# HELP nfdt_batch_targets Distinct targets per engine call of the "
+        "batcher.\n# TYPE nfdt_batch_targets histogram\n";
+    RenderHistogram("nfdt_batch_targets", "", batch_targets_, &out);
   }
   for (const Gauge& g : gauges) {
     absl::StrAppend(&out, "# HELP ", g.name, " ", g.help, "\n# TYPE ", g.name,

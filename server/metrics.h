@@ -38,6 +38,8 @@ class Metrics {
   void CountFrames(absl::string_view method, long long n);
   // Seconds from reading a frame to its answer being queued for the client.
   void ObserveFrameLatency(double seconds);
+  // One engine call of the batcher: its frames and distinct targets.
+  void ObserveBatch(int frames, int targets);
 
   // Everything in the text format, then `gauges`.
   std::string Render(const std::vector<Gauge>& gauges) const;
@@ -47,11 +49,19 @@ class Metrics {
   static constexpr std::array<double, 14> kBuckets = {
       0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1,
       0.25,  0.5,    1,     2.5,  5,     10,   30};
+  // Of the batch histograms: frames or targets per engine call.
+  static constexpr std::array<double, 7> kBatchBuckets = {1,  2,  4, 8,
+                                                          16, 32, 64};
   struct Histogram {
-    std::array<long long, kBuckets.size() + 1> counts{};  // last: +Inf
+    // Upper bounds of the buckets (+Inf is implied).
+    explicit Histogram(const double* bounds = kBuckets.data(),
+                       size_t size = kBuckets.size())
+        : bounds(bounds, bounds + size), counts(size + 1, 0) {}
+    std::vector<double> bounds;
+    std::vector<long long> counts;  // last: +Inf
     double sum = 0;
     long long count = 0;
-    void Observe(double seconds);
+    void Observe(double value);
   };
   static void RenderHistogram(const std::string& name,
                               const std::string& labels, const Histogram& h,
@@ -62,6 +72,8 @@ class Metrics {
   std::map<std::string, long long> frames_;
   std::map<std::string, Histogram> request_seconds_;
   Histogram frame_seconds_;
+  Histogram batch_frames_{kBatchBuckets.data(), kBatchBuckets.size()};
+  Histogram batch_targets_{kBatchBuckets.data(), kBatchBuckets.size()};
 };
 
 // The resident set of this process (VmRSS), bytes; 0 where unknown.

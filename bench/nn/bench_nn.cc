@@ -124,7 +124,7 @@ int Run(int argc, char** argv) {
       m.weights = (*learner)->Weights();
       const std::string path = dir + "/nfdt_bench_nn.nfdt";
       if (!WriteModelFile(path, m).ok()) return 1;
-      for (int batch : {1, 8}) {
+      for (int batch : {1, 8}) {  // frames per engine call
         const double flops = ForwardFlops(c, nv);
         const double estimate = flops * batch / (gflops * 1e9) * 1.5;
         const std::string label = c.AttentionLabel();
@@ -137,7 +137,6 @@ int Run(int argc, char** argv) {
         EngineOptions eo;
         eo.device = device;
         eo.threads = threads;
-        eo.max_batch = batch;
         auto engine = Engine::Load(path, eo);
         if (!engine.ok()) {
           std::printf("error: %s\n",

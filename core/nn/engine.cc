@@ -25,8 +25,6 @@ absl::Status EngineOptions::Validate() const {
   if (target_cache_bytes < 0)
     return absl::InvalidArgumentError(
         "engine: target_cache_bytes must be >= 0");
-  if (max_batch < 1)
-    return absl::InvalidArgumentError("engine: max_batch must be >= 1");
   return absl::OkStatus();
 }
 
@@ -187,108 +185,128 @@ class TorchEngine : public Engine {
     return it->second.target->neutral;
   }
 
-  absl::StatusOr<std::vector<Positions>> Transfer(
-      const std::string& target_id,
-      const std::vector<Positions>& template_frames) override {
-    std::shared_ptr<Target> target;
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      target = Touch(target_id);
-    }
-    if (target == nullptr) return NotFound(target_id);
-    const Positions& t0 = model_.template_rig.neutral.positions;
-    for (size_t f = 0; f < template_frames.size(); ++f) {
-      const Positions& frame = template_frames[f];
-      if (frame.rows() != t0.rows())
-        return absl::InvalidArgumentError(
-            absl::StrCat("frame ", f, ": has ", frame.rows(),
-                         " vertices, the template has ", t0.rows()));
-      auto [vertex, axis] = FindNonFinite(frame);
-      if (vertex >= 0)
-        return absl::InvalidArgumentError(absl::StrCat(
-            "frame ", f, ": vertex ", vertex, " coordinate ", kAxis[axis],
-            " is not finite (", frame(vertex, axis), ")"));
-    }
-    const int nt = static_cast<int>(target->template_at_tokens.rows());
-    const double ds = model_.config.displacement_scale_mm;
-    std::vector<Positions> out(template_frames.size());
-    for (size_t begin = 0; begin < template_frames.size();
-         begin += options_.max_batch) {
-      const int count = static_cast<int>(
-          std::min<size_t>(options_.max_batch, template_frames.size() - begin));
-      std::vector<float> features(static_cast<size_t>(count) * nt *
-                                  nn::kFeatureChannels);
-      const bool prior = model_.config.identity_prior > 0;
-      std::vector<float> prior_displacement(prior ? count * nt * 3 : 0);
-      for (int b = 0; b < count; ++b) {
-        const Positions& frame = template_frames[begin + b];
-        Positions frame_at_tokens;
-        if (target->same_topology) {
-          frame_at_tokens = frame;
-        } else {
-          NFDT_ASSIGN_OR_RETURN(frame_at_tokens,
-                                target->at_tokens.InterpolatePositions(frame));
-        }
-        FeaturesF f = nn::TemplateFeatures(
-            model_.config, target->template_at_tokens, frame_at_tokens);
-        std::copy(f.data(), f.data() + f.size(),
-                  features.begin() +
-                      static_cast<size_t>(b) * nt * nn::kFeatureChannels);
-        if (prior) {
-          const PositionsF d = nn::PriorDisplacement(
-                                   frame_at_tokens - target->template_at_tokens,
-                                   target->prior_maps) /
-                               static_cast<float>(ds);
-          std::copy(
-              d.data(), d.data() + d.size(),
-              prior_displacement.begin() + static_cast<size_t>(b) * nt * 3);
-        }
+  std::vector<absl::StatusOr<Positions>> TransferBatch(
+      const std::vector<TargetFrame>& frames) override {
+    const std::vector<std::shared_ptr<Target>> targets = Lookup(frames);
+    std::vector<absl::StatusOr<Positions>> out(
+        frames.size(), absl::InternalError("transfer: frame not run"));
+    // Every frame's network is launched before any result is read back, so
+    // a GPU runs them back to back; each sees its own frame only.
+    std::vector<torch::Tensor> normalised(frames.size());
+    for (size_t i = 0; i < frames.size(); ++i) {
+      if (targets[i] == nullptr) {
+        out[i] = NotFound(frames[i].target_id);
+        continue;
       }
-      torch::Tensor result;
-      if (options_.output == EngineOptions::Output::kIdentityPriorOnly) {
-        result = torch::from_blob(prior_displacement.data(), {count, nt, 3},
-                                  torch::kFloat32)
-                     .to(torch::kFloat64)
-                     .contiguous();
+      absl::StatusOr<torch::Tensor> launched =
+          Launch(*targets[i], frames[i].template_frame);
+      if (launched.ok()) {
+        normalised[i] = *std::move(launched);
       } else {
-        NFDT_RETURN_IF_ERROR(nn::CatchTorch("transfer", [&] {
-          torch::NoGradGuard no_grad;
-          torch::Tensor x = torch::from_blob(features.data(),
-                                             {count, nt, nn::kFeatureChannels},
-                                             torch::kFloat32)
-                                .to(device_);
-          torch::Tensor p;
-          if (prior)
-            p = torch::from_blob(prior_displacement.data(), {count, nt, 3},
-                                 torch::kFloat32)
-                    .to(device_);
-          result = net_->Decode(x, target->code.expand({count, -1, -1}), p)
-                       .to(torch::kCPU, torch::kFloat64)
-                       .contiguous();
-        }));
+        out[i] = launched.status();
       }
-      const double* r = result.data_ptr<double>();
-      for (int b = 0; b < count; ++b) {
-        Positions d(nt, 3);
-        for (int64_t i = 0; i < d.size(); ++i)
-          d.data()[i] = r[static_cast<int64_t>(b) * nt * 3 + i] * ds;
-        if (target->same_topology) {
-          out[begin + b] = std::move(d);
-          continue;
-        }
-        // Into the target's frame and units, then back to every target
-        // vertex (uncovered ones do not move).
-        NFDT_ASSIGN_OR_RETURN(Positions moved,
-                              target->at_tokens.ToTargetDisplacements(d));
-        Positions all = Positions::Zero(target->neutral.num_vertices(), 3);
-        for (int k = 0; k < nt; ++k) all.row(target->tokens[k]) = moved.row(k);
-        out[begin + b] = std::move(all);
-      }
+    }
+    for (size_t i = 0; i < frames.size(); ++i) {
+      if (normalised[i].defined())
+        out[i] = Displacements(*targets[i], normalised[i]);
     }
     return out;
   }
 
  private:
+  // The registered target of each frame (null: unknown or evicted), marked
+  // most recently used.
+  std::vector<std::shared_ptr<Target>> Lookup(
+      const std::vector<TargetFrame>& frames) {
+    std::vector<std::shared_ptr<Target>> targets(frames.size());
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (size_t i = 0; i < frames.size(); ++i)
+      targets[i] = Touch(frames[i].target_id);
+    return targets;
+  }
+
+  // INVALID_ARGUMENT when a template frame has the wrong vertex count or a
+  // coordinate that is not finite.
+  absl::Status CheckFrame(const Positions& frame) const {
+    const Positions& t0 = model_.template_rig.neutral.positions;
+    if (frame.rows() != t0.rows() || frame.cols() != 3)
+      return absl::InvalidArgumentError(
+          absl::StrCat("has ", frame.rows(), " vertices, the template has ",
+                       t0.rows()));
+    auto [vertex, axis] = FindNonFinite(frame);
+    if (vertex >= 0)
+      return absl::InvalidArgumentError(absl::StrCat(
+          "vertex ", vertex, " coordinate ", kAxis[axis], " is not finite (",
+          frame(vertex, axis), ")"));
+    return absl::OkStatus();
+  }
+
+  // One frame through the network, alone: [1, #tokens, 3], the normalised
+  // target displacement at the target's tokens, on the device. The shapes
+  // are those of this frame only, so nothing else in a batch reaches its
+  // numbers (a folded batch changes the matrix products' sizes, and BLAS
+  // then rounds differently).
+  absl::StatusOr<torch::Tensor> Launch(const Target& target,
+                                       const Positions& frame) {
+    NFDT_RETURN_IF_ERROR(CheckFrame(frame));
+    const int64_t nt = target.template_at_tokens.rows();
+    Positions frame_at_tokens;
+    if (target.same_topology) {
+      frame_at_tokens = frame;
+    } else {
+      NFDT_ASSIGN_OR_RETURN(frame_at_tokens,
+                            target.at_tokens.InterpolatePositions(frame));
+    }
+    FeaturesF features = nn::TemplateFeatures(
+        model_.config, target.template_at_tokens, frame_at_tokens);
+    PositionsF prior;  // #tokens by 3, normalised; empty without a prior
+    if (model_.config.identity_prior > 0) {
+      prior = nn::PriorDisplacement(frame_at_tokens - target.template_at_tokens,
+                                    target.prior_maps) /
+              static_cast<float>(model_.config.displacement_scale_mm);
+    }
+    torch::Tensor result;
+    NFDT_RETURN_IF_ERROR(nn::CatchTorch("transfer", [&] {
+      torch::NoGradGuard no_grad;
+      torch::Tensor p;
+      if (prior.size() > 0)
+        p = torch::from_blob(prior.data(), {1, nt, 3}, torch::kFloat32)
+                .to(device_);
+      if (options_.output == EngineOptions::Output::kIdentityPriorOnly) {
+        result = p.clone();  // p may alias `prior`, which goes out of scope
+        return;
+      }
+      torch::Tensor x =
+          torch::from_blob(features.data(), {1, nt, nn::kFeatureChannels},
+                           torch::kFloat32)
+              .to(device_);
+      result = net_->Decode(x, target.code, p);
+    }));
+    return result;
+  }
+
+  // A launched frame's result read back: the displacements in millimetres,
+  // in the target's frame and units, at every target vertex (those the
+  // template's face does not cover do not move).
+  absl::StatusOr<Positions> Displacements(const Target& target,
+                                          const torch::Tensor& normalised) {
+    torch::Tensor r;
+    NFDT_RETURN_IF_ERROR(nn::CatchTorch("transfer", [&] {
+      r = normalised.to(torch::kCPU, torch::kFloat64).contiguous();
+    }));
+    const int nt = static_cast<int>(target.template_at_tokens.rows());
+    const double ds = model_.config.displacement_scale_mm;
+    const double* values = r.data_ptr<double>();
+    Positions d(nt, 3);
+    for (int64_t i = 0; i < d.size(); ++i) d.data()[i] = values[i] * ds;
+    if (target.same_topology) return d;
+    NFDT_ASSIGN_OR_RETURN(Positions moved,
+                          target.at_tokens.ToTargetDisplacements(d));
+    Positions all = Positions::Zero(target.neutral.num_vertices(), 3);
+    for (int k = 0; k < nt; ++k) all.row(target.tokens[k]) = moved.row(k);
+    return all;
+  }
+
   // Target::prior_maps from the target's tokens in the template frame
   // (`placed`, #tokens by 3 mm): its code from its offsets to the template,
   // directly on the template's topology, by least squares through the
@@ -383,6 +401,29 @@ class TorchEngine : public Engine {
 };
 
 }  // namespace
+
+absl::StatusOr<std::vector<Positions>> Engine::Transfer(
+    const std::string& target_id,
+    const std::vector<Positions>& template_frames) {
+  std::vector<TargetFrame> frames;
+  frames.reserve(template_frames.size());
+  for (const Positions& f : template_frames) frames.push_back({target_id, f});
+  std::vector<absl::StatusOr<Positions>> results = TransferBatch(frames);
+  std::vector<Positions> out;
+  out.reserve(results.size());
+  for (size_t f = 0; f < results.size(); ++f) {
+    if (results[f].ok()) {
+      out.push_back(*std::move(results[f]));
+    } else if (results[f].status().code() ==
+               absl::StatusCode::kInvalidArgument) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("frame ", f, ": ", results[f].status().message()));
+    } else {
+      return results[f].status();
+    }
+  }
+  return out;
+}
 
 std::string Engine::TargetId(const Mesh& neutral,
                              const TargetOptions& options) {

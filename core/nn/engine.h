@@ -24,8 +24,6 @@ struct EngineOptions {
   int threads = 0;             // CPU intra-op threads (0: all cores)
   // Registered targets are kept in an LRU under this budget (bytes).
   int64_t target_cache_bytes = int64_t{512} << 20;
-  // Frames run through the network together (memory grows with it).
-  int max_batch = 8;
   // Non-zero: refuse a model trained for another template topology
   // (TopologyHash of the expected template neutral).
   uint64_t expected_template_topology = 0;
@@ -65,6 +63,12 @@ struct TargetOptions {
   bool keep_pose = false;
 };
 
+// One frame of a call that may mix targets (Engine::TransferBatch).
+struct TargetFrame {
+  std::string target_id;     // a registered target
+  Positions template_frame;  // #Vtemplate by 3, millimetres
+};
+
 class Engine {
  public:
   virtual ~Engine() = default;
@@ -101,13 +105,26 @@ class Engine {
   virtual absl::StatusOr<Mesh> TargetNeutral(
       const std::string& target_id) const = 0;
 
-  // Transfers template frames (each #Vtemplate by 3, millimetres) onto the
-  // target. Returns the target displacements from its neutral (each
-  // #Vtarget by 3, in the target's frame and units). Thread-safe; frames are
-  // batched internally.
-  virtual absl::StatusOr<std::vector<Positions>> Transfer(
+  // Transfers frames of any registered targets in one call (the server's
+  // batcher sends the frames of every stream together). Each frame runs
+  // through the network on its own, with the shapes and operations of a call
+  // holding that frame alone, so its result is bit-identical whatever else
+  // the call carries. Returns one result per frame, in order: the target
+  // displacements from its neutral (#Vtarget by 3, in the target's frame and
+  // units), or that frame's own error (NOT_FOUND: target unknown or evicted;
+  // INVALID_ARGUMENT: the frame); a failure of the device is the error of
+  // every frame not yet finished. Thread-safe.
+  //
+  //   auto results = engine->TransferBatch({{id_a, frame}, {id_b, frame}});
+  virtual std::vector<absl::StatusOr<Positions>> TransferBatch(
+      const std::vector<TargetFrame>& frames) = 0;
+
+  // Transfers template frames (each #Vtemplate by 3, millimetres) onto one
+  // target through TransferBatch: all displacements, or the first failing
+  // frame's error (a bad frame's message names it, "frame 2: ...").
+  absl::StatusOr<std::vector<Positions>> Transfer(
       const std::string& target_id,
-      const std::vector<Positions>& template_frames) = 0;
+      const std::vector<Positions>& template_frames);
 };
 
 }  // namespace nfdt

@@ -44,16 +44,17 @@ struct KindErrors {
   std::vector<Eigen::VectorXd> nfdt, delta;
 };
 
-// models/default.nfdt on the CPU, every core; `output` picks the model as
-// trained or its identity prior alone.
+// models/default.nfdt on the CPU, on `threads` cores (0: every core);
+// `output` picks the model as trained or its identity prior alone.
 absl::StatusOr<std::unique_ptr<Engine>> LoadDefaultModel(
-    EngineOptions::Output output = EngineOptions::Output::kModel) {
+    EngineOptions::Output output = EngineOptions::Output::kModel,
+    int threads = 0) {
   const std::string path =
       std::string(NFDT_SOURCE_DIR) + "/models/default.nfdt";
   if (!std::filesystem::exists(path))
     return absl::NotFoundError(path + " is missing");
   EngineOptions engine_options;
-  engine_options.threads = 0;
+  engine_options.threads = threads;
   engine_options.output = output;
   return Engine::Load(path, engine_options);
 }
@@ -189,6 +190,47 @@ TEST(DefaultModelTest, BeatsDeltaTransferOnHeldOutDatagenPairs) {
       subjects, n.BriefReport().c_str(), de.BriefReport().c_str(),
       n.mean_mm / de.mean_mm);
   EXPECT_LT(n.mean_mm, kMaxPairsRatioToDelta * de.mean_mm);
+}
+
+// The shipped model (identity prior, prior input, linear map, identity rank,
+// vertex codes, gated correction: every path a frame takes), on one core
+// as the server's tests run it: one call carrying frames of three people,
+// two on the template's topology and one on the irregular tessellation,
+// gives each frame the bits of that frame transferred alone.
+TEST(DefaultModelTest, BatchesMixingPeopleGiveEachFrameItsSingleFrameBits) {
+  ASSERT_OK_AND_ASSIGN(
+      std::unique_ptr<Engine> engine,
+      LoadDefaultModel(EngineOptions::Output::kModel, /*threads=*/1));
+  synth::WorldOptions o;
+  o.subjects = 4;
+  o.expressions = 2;
+  o.sequences = 0;
+  o.eval_subjects = 0;
+  const synth::World world(o);
+  const Rig rig = world.TemplateRig();
+  std::vector<std::string> ids;
+  for (const Mesh& person :
+       {world.GenerateSubject(0).neutral, world.GenerateSubject(1).neutral,
+        world.GenerateIrregularCaptures(2).neutral}) {
+    ASSERT_OK_AND_ASSIGN(std::string id, engine->RegisterTarget(person));
+    ids.push_back(id);
+  }
+  std::vector<TargetFrame> batch;
+  for (int f = 0; f < 4; ++f)
+    batch.push_back(
+        {ids[f % 3], rig.shapes[(5 * f) % rig.num_shapes()].positions});
+  const std::vector<absl::StatusOr<Positions>> together =
+      engine->TransferBatch(batch);
+  ASSERT_EQ(together.size(), batch.size());
+  for (int f = 0; f < 4; ++f) {
+    ASSERT_TRUE(together[f].ok()) << together[f].status();
+    ASSERT_OK_AND_ASSIGN(
+        auto alone,
+        engine->Transfer(batch[f].target_id, {batch[f].template_frame}));
+    ASSERT_EQ(together[f]->rows(), alone[0].rows());
+    EXPECT_EQ((*together[f] - alone[0]).cwiseAbs().maxCoeff(), 0.0)
+        << "frame " << f;
+  }
 }
 
 }  // namespace

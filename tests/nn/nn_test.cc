@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 #include <thread>
 
@@ -601,28 +602,61 @@ TEST_F(EngineTest, InfoAndUntrainedDeltaSkipIsDeltaTransfer) {
                        HasSubstr("has no identity prior")));
 }
 
-TEST_F(EngineTest, BatchingDoesNotChangeResults) {
-  // A trained-looking (non-zero output layer) model: delta_skip off.
-  ModelConfig c = TinyConfig("induced");
-  const std::string path = TempPath("engine_batch.nfdt");
-  ASSERT_OK(WriteUntrainedModel(path, c, rig_).status());
-  EngineOptions one, eight;
-  one.max_batch = 1;
-  eight.max_batch = 8;
-  ASSERT_OK_AND_ASSIGN(auto e1, Engine::Load(path, one));
-  ASSERT_OK_AND_ASSIGN(auto e8, Engine::Load(path, eight));
-  const Mesh target = GridPatch(8, 14);
-  ASSERT_OK_AND_ASSIGN(std::string id1, e1->RegisterTarget(target));
-  ASSERT_OK_AND_ASSIGN(std::string id8, e8->RegisterTarget(target));
-  std::vector<Positions> frames;
-  for (int f = 0; f < 5; ++f)
-    frames.push_back(rig_.neutral.positions +
-                     Expression(rig_.neutral.positions, f - 2.0));
-  ASSERT_OK_AND_ASSIGN(auto a, e1->Transfer(id1, frames));
-  ASSERT_OK_AND_ASSIGN(auto b, e8->Transfer(id8, frames));
-  for (int f = 0; f < 5; ++f)
-    EXPECT_LT((a[f] - b[f]).cwiseAbs().maxCoeff(), 1e-4);
-  EXPECT_GT((a[0] - a[4]).cwiseAbs().maxCoeff(), 1e-6);  // frames matter
+// Max |a - b|; infinity when the shapes differ.
+double MaxDiff(const Positions& a, const Positions& b) {
+  if (a.rows() != b.rows() || a.cols() != b.cols())
+    return std::numeric_limits<double>::infinity();
+  return (a - b).cwiseAbs().maxCoeff();
+}
+
+// One call carrying frames of targets of the template's topology and of
+// another (a different token count each), interleaved as the server's
+// batcher interleaves streams: every frame's result has the bits of the
+// same frame transferred alone, for full and induced attention; a frame of
+// an unknown target or a bad frame fails alone.
+TEST_F(EngineTest, BatchesMixingTargetsGiveEachFrameItsSingleFrameBits) {
+  for (const std::string attention : {"full", "induced"}) {
+    ModelConfig c = TinyConfig(attention);  // delta_skip off: all network
+    const std::string path = TempPath("engine_batch_" + attention + ".nfdt");
+    ASSERT_OK(WriteUntrainedModel(path, c, rig_).status());
+    EngineOptions eo;
+    eo.threads = 1;
+    ASSERT_OK_AND_ASSIGN(auto engine, Engine::Load(path, eo));
+    std::vector<std::string> ids;
+    for (const Mesh& target :
+         {GridPatch(8, 14), GridPatch(8, 9), GridPatch(11), GridPatch(13, 4)}) {
+      ASSERT_OK_AND_ASSIGN(std::string id, engine->RegisterTarget(target));
+      ids.push_back(id);
+    }
+    std::vector<TargetFrame> batch;
+    for (int f = 0; f < 12; ++f)
+      batch.push_back({ids[f % ids.size()],
+                       rig_.neutral.positions +
+                           Expression(rig_.neutral.positions, f - 5.5)});
+    batch.push_back({"0123456789abcdef", rig_.neutral.positions});
+    batch.push_back({ids[0], Positions::Zero(10, 3)});
+    const std::vector<absl::StatusOr<Positions>> together =
+        engine->TransferBatch(batch);
+    ASSERT_EQ(together.size(), batch.size());
+    for (int f = 0; f < 12; ++f) {
+      ASSERT_OK_AND_ASSIGN(
+          auto alone,
+          engine->Transfer(batch[f].target_id, {batch[f].template_frame}));
+      ASSERT_TRUE(together[f].ok()) << together[f].status();
+      EXPECT_EQ(MaxDiff(*together[f], alone[0]), 0.0)
+          << attention << " frame " << f;
+    }
+    EXPECT_THAT(together[12], StatusIs(absl::StatusCode::kNotFound));
+    EXPECT_THAT(together[13], StatusIs(absl::StatusCode::kInvalidArgument,
+                                       HasSubstr("has 10 vertices")));
+    // Several frames of one target in one call: the same bits again.
+    std::vector<Positions> frames;
+    for (int f = 0; f < 12; f += 4) frames.push_back(batch[f].template_frame);
+    ASSERT_OK_AND_ASSIGN(auto one_target, engine->Transfer(ids[0], frames));
+    for (int k = 0; k < 3; ++k)
+      EXPECT_EQ(MaxDiff(one_target[k], *together[4 * k]), 0.0);
+    EXPECT_GT(MaxDiff(*together[0], *together[4]), 1e-6);  // frames matter
+  }
 }
 
 // With no blocks the network is pointwise: a vertex's output sees only its own
@@ -666,8 +700,8 @@ TEST_F(EngineTest, IdentityCodeLetsTheWholeTargetShapeEveryVertex) {
 
 // The identity-rank map goes through the engine's cached target code: with
 // G_0 = 0.4 I and a projection that reads the pooled code, moving the far
-// corner of the target changes vertex 0 of a block-free network, the same
-// for batches of one and of eight.
+// corner of the target changes vertex 0 of a block-free network, and each
+// target's own code reaches its frames in a batch mixing the two.
 TEST_F(EngineTest, IdentityRankMapReachesEveryVertexThroughTheCache) {
   ModelConfig c = TinyConfig();
   c.blocks = 0;
@@ -686,22 +720,24 @@ TEST_F(EngineTest, IdentityRankMapReachesEveryVertexThroughTheCache) {
   }
   const std::string path = TempPath("engine_rank.nfdt");
   ASSERT_OK(WriteModelFile(path, m));
-  EngineOptions one, eight;
-  one.max_batch = 1;
-  eight.max_batch = 8;
-  ASSERT_OK_AND_ASSIGN(auto e1, Engine::Load(path, one));
-  ASSERT_OK_AND_ASSIGN(auto e8, Engine::Load(path, eight));
+  ASSERT_OK_AND_ASSIGN(auto engine, Engine::Load(path, EngineOptions{}));
   Mesh near = GridPatch(8, 14), far = near;
   far.positions.row(63) += Eigen::RowVector3d(0, 0, 6);  // opposite corner
-  const std::vector<Positions> frames(3, rig_.shapes[0].positions);
-  ASSERT_OK_AND_ASSIGN(auto a, e1->Transfer(*e1->RegisterTarget(near), frames));
-  ASSERT_OK_AND_ASSIGN(auto b, e1->Transfer(*e1->RegisterTarget(far), frames));
-  ASSERT_OK_AND_ASSIGN(auto b8, e8->Transfer(*e8->RegisterTarget(far), frames));
+  ASSERT_OK_AND_ASSIGN(std::string near_id, engine->RegisterTarget(near));
+  ASSERT_OK_AND_ASSIGN(std::string far_id, engine->RegisterTarget(far));
+  const Positions& frame = rig_.shapes[0].positions;
+  ASSERT_OK_AND_ASSIGN(auto a, engine->Transfer(near_id, {frame}));
+  ASSERT_OK_AND_ASSIGN(auto b, engine->Transfer(far_id, {frame}));
   const double moved = (a[0].row(0) - b[0].row(0)).norm();
   std::printf("vertex 0 moves %.3g mm when the far corner changes\n", moved);
   EXPECT_GT(moved, 1e-3);
-  for (int f = 0; f < 3; ++f)
-    EXPECT_LT((b[f] - b8[f]).cwiseAbs().maxCoeff(), 1e-4);
+  // Each target's cached code reaches its own frames in a mixed batch.
+  const auto mixed = engine->TransferBatch(
+      {{far_id, frame}, {near_id, frame}, {far_id, frame}});
+  for (int f = 0; f < 3; ++f) ASSERT_TRUE(mixed[f].ok()) << mixed[f].status();
+  EXPECT_EQ(MaxDiff(*mixed[0], b[0]), 0.0);
+  EXPECT_EQ(MaxDiff(*mixed[1], a[0]), 0.0);
+  EXPECT_EQ(MaxDiff(*mixed[2], b[0]), 0.0);
 }
 
 // The vertex table: a block-free network without the delta skip is

@@ -19,7 +19,7 @@ namespace {
 
 struct EngineFlags {
   std::string model, target, device = "cpu", units = "auto";
-  int threads = 0, batch = 8;
+  int threads = 0;
   bool keep_pose = false, map_template = false;
   void Add(FlagSet& flags) {
     flags.String("model", &model, "model file (nfdt train)", true);
@@ -32,7 +32,6 @@ struct EngineFlags {
                "already (a registered subject): use it as it is");
     flags.String("device", &device, "cpu, cuda or cuda:N");
     flags.Int("threads", &threads, "CPU threads (0: all)");
-    flags.Int("batch", &batch, "frames per network batch");
     flags.Bool("map-template", &map_template,
                "frames authored against another neutral of the model's "
                "topology: move them onto the model's template (frame - given "
@@ -66,7 +65,6 @@ absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
   EngineOptions eo;
   eo.device = f.device;
   eo.threads = f.threads;
-  eo.max_batch = f.batch;
   absl::StatusOr<std::unique_ptr<Engine>> engine = Engine::Load(f.model, eo);
   if (!engine.ok()) return engine.status();
   absl::StatusOr<Mesh> mesh = ReadMesh(f.target);
