@@ -229,8 +229,8 @@ TEST_F(ServiceTest, EightConcurrentStreamsGiveTheSingleStreamResult) {
   EXPECT_EQ(s8.frames, kFrames);
   EXPECT_EQ(s8.streams_per_server.at(server.address()), 8);
   ASSERT_EQ(eight.size(), single.size());
-  for (const auto& [i, d] : single) {
-    EXPECT_LT(MaxDiff(d, eight[i]), 1e-4) << "frame " << i;
+  for (const auto& [i, d] : single) {  // bit-identical whatever the batch
+    EXPECT_EQ(MaxDiff(d, eight[i]), 0.0) << "frame " << i;
   }
 }
 
@@ -521,9 +521,9 @@ std::string FileText(const std::string& path) {
 }
 
 TEST_F(ServiceTest, ResumeAfterServerRestartGivesIdenticalFrames) {
-  // One frame per batch, so each result is computed the same way in both runs.
-  const std::vector<std::string> flags = {"--max-batch", "1", "--max-in-flight",
-                                          "1"};
+  // Batches of up to 8 frames form differently in the two runs; a frame's
+  // result does not depend on its batch.
+  const std::vector<std::string> flags = {"--max-batch", "8"};
   const std::string reference = Dir("uninterrupted");
   const std::string resumed = Dir("resumed");
   int port = 0;
@@ -1461,6 +1461,7 @@ TEST_F(ServiceTest, MetricsEndpointCountsCallsFramesAndStreams) {
   EXPECT_EQ(Sample(during, "nfdt_frames_total{method=\"Retarget\"}"), 5);
   EXPECT_EQ(Sample(during, "nfdt_frame_latency_seconds_count"), 5);
   EXPECT_EQ(Sample(during, "nfdt_registered_targets"), 2);
+  EXPECT_EQ(Sample(during, "nfdt_batch_frames_sum"), 5);
   stream.End();
   ASSERT_TRUE(stream.Finish().ok());
 
@@ -1483,6 +1484,76 @@ TEST_F(ServiceTest, MetricsEndpointCountsCallsFramesAndStreams) {
                    "\"Retarget\"}"),
             1);
   EXPECT_THAT(HttpGet(port, "/other"), HasSubstr("404"));
+}
+
+// Eight streams at once, each on a target of its own (another topology,
+// each a different neutral): the batcher puts frames of several targets
+// into one engine call (the mean batch and the targets per call come from
+// /metrics), and every frame has the bits it has when its target streams
+// alone with one frame in flight (a batch of one each time).
+TEST_F(ServiceTest, StreamsOnEightTargetsShareBatchesAndKeepTheirBits) {
+  constexpr int kTargets = 8, kTargetFrames = 24;
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_,
+                         {"--max-batch", "8", "--max-batch-wait-ms", "20",
+                          "--metrics-listen", "127.0.0.1:0"}));
+  ASSERT_OK(server.WaitServing());
+  client::ClientOptions options;
+  options.servers = {server.address()};
+  ASSERT_OK_AND_ASSIGN(auto client, client::Client::Create(options));
+  options.window = 1;
+  ASSERT_OK_AND_ASSIGN(auto one_in_flight, client::Client::Create(options));
+
+  std::vector<Mesh> targets(kTargets, world_->target_neutral);
+  for (int t = 0; t < kTargets; ++t) targets[t].positions *= 1 + 0.03 * t;
+  using Answers = std::map<int64_t, Positions>;
+  auto run = [&](client::Client& c, int t, Answers* out) {
+    client::RetargetJob job;
+    job.target_neutral = targets[t];
+    for (int f = 0; f < kTargetFrames; ++f) job.indices.push_back(f);
+    job.frame = [&, t](int64_t i) -> absl::StatusOr<Positions> {
+      return world_->frames[(i + 3 * t) % kFrames];
+    };
+    job.sink = [out](int64_t i, const Positions& d) {
+      (*out)[i] = d;  // one stream: one thread
+      return absl::OkStatus();
+    };
+    return c.Retarget(job);
+  };
+  std::vector<Answers> alone(kTargets), together(kTargets);
+  for (int t = 0; t < kTargets; ++t) {
+    ASSERT_OK(run(*one_in_flight, t, &alone[t]).status());
+  }
+  const std::string before = HttpGet(server.MetricsPort(), "/metrics");
+  std::vector<absl::Status> status(kTargets);
+  std::vector<std::thread> jobs;
+  for (int t = 0; t < kTargets; ++t) {
+    jobs.emplace_back([&, t] { status[t] = run(*client, t, &together[t]).status(); });
+  }
+  for (std::thread& j : jobs) j.join();
+  const std::string after = HttpGet(server.MetricsPort(), "/metrics");
+  for (int t = 0; t < kTargets; ++t) {
+    ASSERT_OK(status[t]);
+    ASSERT_EQ(together[t].size(), alone[t].size());
+    for (const auto& [i, d] : alone[t]) {
+      EXPECT_EQ(MaxDiff(d, together[t][i]), 0.0)
+          << "target " << t << " frame " << i;
+    }
+  }
+  auto delta = [&](const std::string& series) {
+    return Sample(after, series) - std::max(0.0, Sample(before, series));
+  };
+  const double batches = delta("nfdt_batch_frames_count");
+  const double frames = delta("nfdt_batch_frames_sum");
+  const double one_target = delta("nfdt_batch_targets_bucket{le=\"1\"}");
+  std::printf(
+      "%d streams on %d targets: %.0f frames in %.0f engine calls (mean "
+      "batch %.2f), %.0f calls carrying several targets\n",
+      kTargets, kTargets, frames, batches, frames / batches,
+      batches - one_target);
+  EXPECT_EQ(frames, kTargets * kTargetFrames);
+  EXPECT_GT(frames / batches, 1.0);
+  EXPECT_GT(batches - one_target, 0);
 }
 
 }  // namespace
