@@ -13,7 +13,7 @@ add_executable(nfdt_test_model make_test_model.cc)
 target_link_libraries(nfdt_test_model PRIVATE nfdt_test_world)
 
 nfdt_add_test(service
-  SOURCES service_test.cc process.cc
+  SOURCES service_test.cc process.cc load.cc
   LIBS nfdt_test_world nfdt_service nfdt_client nfdt_nn nfdt_io nfdt_proto nfdt_base
        draco::draco gRPC::grpc++ absl::strings absl::str_format)
 add_dependencies(nfdt_service_test nfdt-server nfdt-client)

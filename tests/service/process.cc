@@ -163,16 +163,22 @@ int ServerProcess::MetricsPort() const {
   return at == std::string::npos ? 0 : std::atoi(out.c_str() + at + 21);
 }
 
-long long ServerProcess::ResidentBytes() const {
+long long ServerProcess::StatusBytes(const std::string& field) const {
   // procfs files report no size: read them as a stream.
   std::ifstream in(absl::StrCat("/proc/", process_.pid(), "/status"));
   std::string line;
   while (std::getline(in, line)) {
-    if (line.rfind("VmRSS:", 0) == 0) {
-      return std::atoll(line.c_str() + 6) * 1024;
+    if (line.rfind(field, 0) == 0) {
+      return std::atoll(line.c_str() + field.size()) * 1024;
     }
   }
   return -1;
+}
+
+long long ServerProcess::ResidentBytes() const { return StatusBytes("VmRSS:"); }
+
+long long ServerProcess::PeakResidentBytes() const {
+  return StatusBytes("VmHWM:");
 }
 
 std::string ServerProcess::Log() const {

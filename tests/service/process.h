@@ -59,6 +59,8 @@ class ServerProcess {
   void set_address_space_limit(long long bytes) { address_space_ = bytes; }
   // Resident memory of the running server (VmRSS), bytes; -1 when unknown.
   long long ResidentBytes() const;
+  // Its peak resident memory so far (VmHWM), bytes; -1 when unknown.
+  long long PeakResidentBytes() const;
   pid_t pid() const { return process_.pid(); }
   bool Exited() { return process_.Exited(); }
   // Polls grpc.health.v1 through nfdt-client until SERVING.
@@ -72,6 +74,9 @@ class ServerProcess {
   std::string Log() const;  // its stderr so far
 
  private:
+  // A "Vm...:" field of /proc/PID/status, bytes; -1 when absent.
+  long long StatusBytes(const std::string& field) const;
+
   Process process_;
   bool running_ = false;
   int port_ = 0;

@@ -2,11 +2,8 @@
 // 127.0.0.1, a real (small) model file, the real client library and CLI.
 #include "server/service.h"
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
 #include <signal.h>
 #include <sys/resource.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -34,6 +31,7 @@
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "nfdt/v1/nfdt.grpc.pb.h"
+#include "tests/service/load.h"
 #include "tests/service/process.h"
 #include "tests/service/test_world.h"
 #include "tests/testing/status_matchers.h"
@@ -1389,40 +1387,6 @@ TEST_F(LargeTargetTest, LightCallsAnswerWhileLargeRegistrationsRun) {
   EXPECT_LT(worst_frame, 1000);
 }
 
-// GET `path` from 127.0.0.1:`port` over a plain socket: the whole reply.
-std::string HttpGet(int port, const std::string& path) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return "";
-  sockaddr_in address = {};
-  address.sin_family = AF_INET;
-  address.sin_port = htons(static_cast<uint16_t>(port));
-  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  std::string reply;
-  if (connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) ==
-      0) {
-    const std::string request =
-        absl::StrCat("GET ", path, " HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n");
-    if (write(fd, request.data(), request.size()) ==
-        static_cast<ssize_t>(request.size())) {
-      char buffer[4096];
-      for (ssize_t n; (n = read(fd, buffer, sizeof(buffer))) > 0;) {
-        reply.append(buffer, n);
-      }
-    }
-  }
-  close(fd);
-  return reply;
-}
-
-// The value of the series `series` (name and labels) on a metrics page; -1
-// when it is absent.
-double Sample(const std::string& page, const std::string& series) {
-  const std::string key = "\n" + series + " ";
-  const size_t at = page.find(key);
-  if (at == std::string::npos) return -1;
-  return std::atof(page.c_str() + at + key.size());
-}
-
 TEST_F(ServiceTest, MetricsEndpointCountsCallsFramesAndStreams) {
   ServerProcess server;
   ASSERT_OK(server.Start(Model(), *dir_, {"--metrics-listen", "127.0.0.1:0"}));
@@ -1554,6 +1518,47 @@ TEST_F(ServiceTest, StreamsOnEightTargetsShareBatchesAndKeepTheirBits) {
   EXPECT_EQ(frames, kTargets * kTargetFrames);
   EXPECT_GT(frames / batches, 1.0);
   EXPECT_GT(batches - one_target, 0);
+}
+
+// The soak of issue 27 at test size (bench/service's nfdt_bench_load --mode
+// soak runs the full one: 64 streams of 600 frames on the default model):
+// 64 streams at once of one 30-frame sequence, on four targets, on
+// loopback. Every stream finishes, every frame is answered once and in
+// order, with the bits of its target's single-stream run. Figures are
+// printed, not asserted.
+TEST_F(ServiceTest, SixtyFourStreamsAnswerEveryFrameInOrderWithSingleStreamBits) {
+  constexpr int kStreams = 64, kTargets = 4, kSequence = 30;
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_, {"--max-batch", "8"}));
+  ASSERT_OK(server.WaitServing());
+  LoadOptions load;
+  load.address = server.address();
+  load.sequence.assign(world_->frames.begin(),
+                       world_->frames.begin() + kSequence);
+  for (int t = 0; t < kTargets; ++t) {
+    load.targets.push_back(world_->target_neutral);
+    load.targets.back().positions *= 1 + 0.05 * t;
+  }
+  for (const Mesh& target : load.targets) {
+    LoadOptions alone = load;
+    alone.targets = {target};
+    alone.expected.clear();  // keep its answers
+    ASSERT_OK_AND_ASSIGN(LoadResult r, RunLoad(alone));
+    ASSERT_TRUE(r.failures.empty()) << r.failures[0];
+    load.expected.push_back(std::move(r.answers[0]));
+  }
+  load.streams = kStreams;
+  ASSERT_OK_AND_ASSIGN(LoadResult r, RunLoad(load));
+  std::printf(
+      "%d streams x %d frames: %.1f s, %.0f fps, p50 %.1f ms, p99 %.1f ms, "
+      "server peak RSS %.1f MiB\n",
+      kStreams, kSequence, r.seconds, r.frames / r.seconds,
+      Percentile(r.latency_ms, 0.5), Percentile(r.latency_ms, 0.99),
+      server.PeakResidentBytes() / 1048576.0);
+  for (const absl::Status& failure : r.failures) ADD_FAILURE() << failure;
+  EXPECT_EQ(r.frames, kStreams * kSequence);
+  EXPECT_EQ(r.out_of_order, 0);
+  EXPECT_EQ(r.mismatched, 0);
 }
 
 }  // namespace
