@@ -34,8 +34,9 @@ struct ServerOptions {
   // Without TLS and a token the server binds loopback addresses only.
   bool allow_insecure_remote = false;
 
-  // Frames per engine call; 0: 1 on a CPU engine, 8 on CUDA (figures in
-  // server/README.md).
+  // Frames per engine call, of any streams and targets (a frame's result is
+  // the same whatever its batch); 0: 1 on a CPU engine, 8 on CUDA (figures
+  // in server/README.md).
   int max_batch = 0;
   double max_batch_wait_ms = 2.0;
   // A stream's window: frames read but whose answers are not yet written to

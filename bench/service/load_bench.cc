@@ -215,23 +215,20 @@ int Soak(const std::string& model, const std::string& dir, int streams,
   load.address = server.address();
   load.sequence = scene.sequence;
   const auto start = std::chrono::steady_clock::now();
-  for (const Mesh& target : scene.targets) {  // the single-stream runs
-    LoadOptions alone = load;
-    alone.targets = {target};
-    absl::StatusOr<LoadResult> r = RunLoad(alone);
-    if (!r.ok() || !r->failures.empty() || r->out_of_order > 0) {
-      std::printf("single-stream run failed%s\n",
-                  watchdog.fired() ? " (past --max-seconds)" : "");
-      if (r.ok()) PrintFailures(*r);
-      return 1;
-    }
-    load.expected.push_back(std::move(r->answers[0]));
+  load.targets = scene.targets;
+  absl::StatusOr<std::vector<std::vector<Positions>>> expected =
+      nfdt::testing::SingleStreamAnswers(load);
+  if (!expected.ok()) {
+    std::printf("single-stream runs failed%s: %s\n",
+                watchdog.fired() ? " (past --max-seconds)" : "",
+                expected.status().ToString().c_str());
+    return 1;
   }
+  load.expected = *std::move(expected);
   const double reference_s = std::chrono::duration<double>(
                                  std::chrono::steady_clock::now() - start)
                                  .count();
   const long long rss_before = server.ResidentBytes();
-  load.targets = scene.targets;
   load.streams = streams;
   const Batches before = ScrapeBatches(server);
   absl::StatusOr<LoadResult> r = RunLoad(load);

@@ -105,6 +105,29 @@ absl::StatusOr<LoadResult> RunLoad(const LoadOptions& options) {
   return result;
 }
 
+absl::StatusOr<std::vector<std::vector<Positions>>> SingleStreamAnswers(
+    const LoadOptions& options) {
+  std::vector<std::vector<Positions>> answers;
+  for (const Mesh& target : options.targets) {
+    LoadOptions alone;
+    alone.address = options.address;
+    alone.targets = {target};
+    alone.sequence = options.sequence;
+    alone.window = options.window;
+    absl::StatusOr<LoadResult> r = RunLoad(alone);
+    if (!r.ok()) return r.status();
+    if (!r->failures.empty()) return r->failures[0];
+    if (r->out_of_order > 0 ||
+        r->answers[0].size() != options.sequence.size())
+      return absl::InternalError(absl::StrCat(
+          "single stream of target ", answers.size(), ": ", r->out_of_order,
+          " answers out of order, ", r->answers[0].size(), " of ",
+          options.sequence.size(), " answered"));
+    answers.push_back(std::move(r->answers[0]));
+  }
+  return answers;
+}
+
 double Percentile(std::vector<double> values, double p) {
   if (values.empty()) return 0;
   std::sort(values.begin(), values.end());

@@ -44,6 +44,13 @@ struct LoadResult {
 // is in LoadResult::failures.
 absl::StatusOr<LoadResult> RunLoad(const LoadOptions& options);
 
+// Each of options.targets streaming options.sequence alone, one after
+// another (one stream, options.window): the answers per target, to be the
+// `expected` of a run with many streams. Errors: RunLoad's, a stream's
+// failure, an answer out of order.
+absl::StatusOr<std::vector<std::vector<Positions>>> SingleStreamAnswers(
+    const LoadOptions& options);
+
 // The `p` quantile (0..1) of `values` by nearest rank; 0 when empty.
 double Percentile(std::vector<double> values, double p);
 

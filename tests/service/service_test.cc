@@ -1539,14 +1539,7 @@ TEST_F(ServiceTest, SixtyFourStreamsAnswerEveryFrameInOrderWithSingleStreamBits)
     load.targets.push_back(world_->target_neutral);
     load.targets.back().positions *= 1 + 0.05 * t;
   }
-  for (const Mesh& target : load.targets) {
-    LoadOptions alone = load;
-    alone.targets = {target};
-    alone.expected.clear();  // keep its answers
-    ASSERT_OK_AND_ASSIGN(LoadResult r, RunLoad(alone));
-    ASSERT_TRUE(r.failures.empty()) << r.failures[0];
-    load.expected.push_back(std::move(r.answers[0]));
-  }
+  ASSERT_OK_AND_ASSIGN(load.expected, SingleStreamAnswers(load));
   load.streams = kStreams;
   ASSERT_OK_AND_ASSIGN(LoadResult r, RunLoad(load));
   std::printf(
