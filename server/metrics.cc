@@ -84,8 +84,8 @@ void Metrics::RenderHistogram(const std::string& name,
   for (size_t b = 0; b <= h.bounds.size(); ++b) {
     cumulative += h.counts[b];
     absl::StrAppend(out, name, "_bucket{", labels, sep, "le=\"",
-                    b < h.bounds.size() ? Number(h.bounds[b]) : "+Inf",
-                    "\"} ", cumulative, "\n");
+                    b < h.bounds.size() ? Number(h.bounds[b]) : "+Inf", "\"} ",
+                    cumulative, "\n");
   }
   const std::string braces =
       labels.empty() ? "" : absl::StrCat("{", labels, "}");

@@ -225,9 +225,9 @@ int Soak(const std::string& model, const std::string& dir, int streams,
     return 1;
   }
   load.expected = *std::move(expected);
-  const double reference_s = std::chrono::duration<double>(
-                                 std::chrono::steady_clock::now() - start)
-                                 .count();
+  const double reference_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
   const long long rss_before = server.ResidentBytes();
   load.streams = streams;
   const Batches before = ScrapeBatches(server);

@@ -230,14 +230,13 @@ class TorchEngine : public Engine {
   absl::Status CheckFrame(const Positions& frame) const {
     const Positions& t0 = model_.template_rig.neutral.positions;
     if (frame.rows() != t0.rows() || frame.cols() != 3)
-      return absl::InvalidArgumentError(
-          absl::StrCat("has ", frame.rows(), " vertices, the template has ",
-                       t0.rows()));
+      return absl::InvalidArgumentError(absl::StrCat(
+          "has ", frame.rows(), " vertices, the template has ", t0.rows()));
     auto [vertex, axis] = FindNonFinite(frame);
     if (vertex >= 0)
-      return absl::InvalidArgumentError(absl::StrCat(
-          "vertex ", vertex, " coordinate ", kAxis[axis], " is not finite (",
-          frame(vertex, axis), ")"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("vertex ", vertex, " coordinate ", kAxis[axis],
+                       " is not finite (", frame(vertex, axis), ")"));
     return absl::OkStatus();
   }
 

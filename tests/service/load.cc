@@ -70,10 +70,9 @@ absl::StatusOr<LoadResult> RunLoad(const LoadOptions& options) {
       };
       job.sink = [&](int64_t i, const Positions& d) {
         std::lock_guard<std::mutex> lock(mu);
-        st.latency_ms.push_back(
-            std::chrono::duration<double, std::milli>(Clock::now() -
-                                                      st.taken[i])
-                .count());
+        st.latency_ms.push_back(std::chrono::duration<double, std::milli>(
+                                    Clock::now() - st.taken[i])
+                                    .count());
         if (i != st.next) ++st.out_of_order;
         st.next = i + 1;
         ++st.frames;
@@ -91,8 +90,7 @@ absl::StatusOr<LoadResult> RunLoad(const LoadOptions& options) {
   }
   for (std::thread& t : threads) t.join();
   LoadResult result;
-  result.seconds =
-      std::chrono::duration<double>(Clock::now() - start).count();
+  result.seconds = std::chrono::duration<double>(Clock::now() - start).count();
   for (StreamState& st : states) {
     result.frames += st.frames;
     result.out_of_order += st.out_of_order;
@@ -100,7 +98,8 @@ absl::StatusOr<LoadResult> RunLoad(const LoadOptions& options) {
     if (!st.status.ok()) result.failures.push_back(st.status);
     result.latency_ms.insert(result.latency_ms.end(), st.latency_ms.begin(),
                              st.latency_ms.end());
-    if (options.expected.empty()) result.answers.push_back(std::move(st.answers));
+    if (options.expected.empty())
+      result.answers.push_back(std::move(st.answers));
   }
   return result;
 }
@@ -117,8 +116,7 @@ absl::StatusOr<std::vector<std::vector<Positions>>> SingleStreamAnswers(
     absl::StatusOr<LoadResult> r = RunLoad(alone);
     if (!r.ok()) return r.status();
     if (!r->failures.empty()) return r->failures[0];
-    if (r->out_of_order > 0 ||
-        r->answers[0].size() != options.sequence.size())
+    if (r->out_of_order > 0 || r->answers[0].size() != options.sequence.size())
       return absl::InternalError(absl::StrCat(
           "single stream of target ", answers.size(), ": ", r->out_of_order,
           " answers out of order, ", r->answers[0].size(), " of ",

@@ -1492,7 +1492,8 @@ TEST_F(ServiceTest, StreamsOnEightTargetsShareBatchesAndKeepTheirBits) {
   std::vector<absl::Status> status(kTargets);
   std::vector<std::thread> jobs;
   for (int t = 0; t < kTargets; ++t) {
-    jobs.emplace_back([&, t] { status[t] = run(*client, t, &together[t]).status(); });
+    jobs.emplace_back(
+        [&, t] { status[t] = run(*client, t, &together[t]).status(); });
   }
   for (std::thread& j : jobs) j.join();
   const std::string after = HttpGet(server.MetricsPort(), "/metrics");
@@ -1526,7 +1527,8 @@ TEST_F(ServiceTest, StreamsOnEightTargetsShareBatchesAndKeepTheirBits) {
 // loopback. Every stream finishes, every frame is answered once and in
 // order, with the bits of its target's single-stream run. Figures are
 // printed, not asserted.
-TEST_F(ServiceTest, SixtyFourStreamsAnswerEveryFrameInOrderWithSingleStreamBits) {
+TEST_F(ServiceTest,
+       SixtyFourStreamsAnswerEveryFrameInOrderWithSingleStreamBits) {
   constexpr int kStreams = 64, kTargets = 4, kSequence = 30;
   ServerProcess server;
   ASSERT_OK(server.Start(Model(), *dir_, {"--max-batch", "8"}));
