@@ -1456,55 +1456,31 @@ TEST_F(ServiceTest, MetricsEndpointCountsCallsFramesAndStreams) {
 // /metrics), and every frame has the bits it has when its target streams
 // alone with one frame in flight (a batch of one each time).
 TEST_F(ServiceTest, StreamsOnEightTargetsShareBatchesAndKeepTheirBits) {
-  constexpr int kTargets = 8, kTargetFrames = 24;
+  constexpr int kTargets = 8, kSequence = 24;
   ServerProcess server;
   ASSERT_OK(server.Start(Model(), *dir_,
                          {"--max-batch", "8", "--max-batch-wait-ms", "20",
                           "--metrics-listen", "127.0.0.1:0"}));
   ASSERT_OK(server.WaitServing());
-  client::ClientOptions options;
-  options.servers = {server.address()};
-  ASSERT_OK_AND_ASSIGN(auto client, client::Client::Create(options));
-  options.window = 1;
-  ASSERT_OK_AND_ASSIGN(auto one_in_flight, client::Client::Create(options));
-
-  std::vector<Mesh> targets(kTargets, world_->target_neutral);
-  for (int t = 0; t < kTargets; ++t) targets[t].positions *= 1 + 0.03 * t;
-  using Answers = std::map<int64_t, Positions>;
-  auto run = [&](client::Client& c, int t, Answers* out) {
-    client::RetargetJob job;
-    job.target_neutral = targets[t];
-    for (int f = 0; f < kTargetFrames; ++f) job.indices.push_back(f);
-    job.frame = [&, t](int64_t i) -> absl::StatusOr<Positions> {
-      return world_->frames[(i + 3 * t) % kFrames];
-    };
-    job.sink = [out](int64_t i, const Positions& d) {
-      (*out)[i] = d;  // one stream: one thread
-      return absl::OkStatus();
-    };
-    return c.Retarget(job);
-  };
-  std::vector<Answers> alone(kTargets), together(kTargets);
+  LoadOptions load;
+  load.address = server.address();
+  load.sequence.assign(world_->frames.begin(),
+                       world_->frames.begin() + kSequence);
   for (int t = 0; t < kTargets; ++t) {
-    ASSERT_OK(run(*one_in_flight, t, &alone[t]).status());
+    load.targets.push_back(world_->target_neutral);
+    load.targets.back().positions *= 1 + 0.03 * t;
   }
+  load.window = 1;  // alone, one frame in flight: every batch is one frame
+  ASSERT_OK_AND_ASSIGN(load.expected, SingleStreamAnswers(load));
+  load.window = 0;
+  load.streams = kTargets;
   const std::string before = HttpGet(server.MetricsPort(), "/metrics");
-  std::vector<absl::Status> status(kTargets);
-  std::vector<std::thread> jobs;
-  for (int t = 0; t < kTargets; ++t) {
-    jobs.emplace_back(
-        [&, t] { status[t] = run(*client, t, &together[t]).status(); });
-  }
-  for (std::thread& j : jobs) j.join();
+  ASSERT_OK_AND_ASSIGN(LoadResult r, RunLoad(load));
   const std::string after = HttpGet(server.MetricsPort(), "/metrics");
-  for (int t = 0; t < kTargets; ++t) {
-    ASSERT_OK(status[t]);
-    ASSERT_EQ(together[t].size(), alone[t].size());
-    for (const auto& [i, d] : alone[t]) {
-      EXPECT_EQ(MaxDiff(d, together[t][i]), 0.0)
-          << "target " << t << " frame " << i;
-    }
-  }
+  for (const absl::Status& failure : r.failures) ADD_FAILURE() << failure;
+  EXPECT_EQ(r.frames, kTargets * kSequence);
+  EXPECT_EQ(r.out_of_order, 0);
+  EXPECT_EQ(r.mismatched, 0);
   auto delta = [&](const std::string& series) {
     return Sample(after, series) - std::max(0.0, Sample(before, series));
   };
@@ -1516,7 +1492,7 @@ TEST_F(ServiceTest, StreamsOnEightTargetsShareBatchesAndKeepTheirBits) {
       "batch %.2f), %.0f calls carrying several targets\n",
       kTargets, kTargets, frames, batches, frames / batches,
       batches - one_target);
-  EXPECT_EQ(frames, kTargets * kTargetFrames);
+  EXPECT_EQ(frames, kTargets * kSequence);
   EXPECT_GT(frames / batches, 1.0);
   EXPECT_GT(batches - one_target, 0);
 }
