@@ -5,6 +5,7 @@ add_library(nfdt_geometry
   aabb_tree.cc
   correspondence.cc
   openings.cc
+  opening_travel.cc
   shape_checks.cc
   surface_fit.cc
   delta_transfer.cc

@@ -531,6 +531,10 @@ absl::Status CorrespondenceOptions::Validate() const {
     return absl::InvalidArgumentError(
         "correspondence: need 0 <= hidden_full_mm < hidden_zero_mm (finite)");
   }
+  if (!(attached_part_mm >= 0) || !std::isfinite(attached_part_mm)) {
+    return absl::InvalidArgumentError(
+        "correspondence: attached_part_mm must be finite and >= 0");
+  }
   if (!(part_max_normal_degrees > 0 && part_max_normal_degrees <= 180)) {
     return absl::InvalidArgumentError(
         "correspondence: part_max_normal_degrees must be in (0, 180]");
@@ -541,17 +545,20 @@ absl::Status CorrespondenceOptions::Validate() const {
         "correspondence: part_min_fraction must be in [0, 1] and "
         "part_min_template_fraction >= 0");
   }
+  NFDT_RETURN_IF_ERROR(travel.Validate());
   return fitting.Validate();
 }
 
 std::string CorrespondenceSummary::BriefReport() const {
   return absl::StrCat(
       alignment.BriefReport(), "; ", openings, openings.empty() ? "" : "; ",
-      fit.BriefReport(),
-      absl::StrFormat("; %d of %d parts covered (%d vertices); closest-point "
-                      "distance mean %.3f, max %.3f mm",
-                      parts_covered, parts, covered_vertices, mean_distance_mm,
-                      max_distance_mm));
+      travel, travel.empty() ? "" : "; ", fit.BriefReport(),
+      absl::StrFormat("; %d of %d parts covered", parts_covered, parts),
+      parts_attached > 0 ? absl::StrFormat(", %d attached", parts_attached)
+                         : std::string(),
+      absl::StrFormat(" (%d vertices); closest-point distance mean %.3f, max "
+                      "%.3f mm",
+                      covered_vertices, mean_distance_mm, max_distance_mm));
 }
 
 namespace {
@@ -661,14 +668,88 @@ double Smoothstep(double x, double full, double zero) {
   return 1.0 - t * t * (3.0 - 2.0 * t);
 }
 
-// See CorrespondenceOptions::hidden_full_mm: vertices of covered parts off
-// the visible skin take the correspondence of their nearest skin vertex.
-void FollowTheSkin(const std::vector<bool>& skin, const Positions& aligned,
-                   const PolygonFaces& faces, const std::vector<bool>& kept,
-                   const std::vector<int>& part,
-                   const CorrespondenceOptions& options, Correspondence* c) {
+// See CorrespondenceOptions::attached_part_mm: a part the face does not
+// cover, with a border (not closed like an eyeball or a tooth) and vertices
+// within attached_part_mm of the visible skin (its roots), moves with the
+// skin under its roots: every vertex takes the skin vertex under the root
+// nearest to it along the part (a lash tip with its lash's root, not with
+// whatever skin lies nearest the tip). `tree` holds `skin_triangles` (the
+// skin's); `before` is the correspondence of the skin. Returns how many
+// parts were attached.
+int FollowRootedParts(
+    const std::vector<bool>& skin, const Positions& aligned,
+    const std::vector<std::vector<int>>& nbr, const std::vector<bool>& border,
+    const std::vector<bool>& kept, const std::vector<int>& part,
+    const TriangleAabbTree& tree, const Triangles& skin_triangles,
+    const Correspondence& before, const CorrespondenceOptions& options,
+    Correspondence* c, std::vector<int>* follows) {
+  const int n = static_cast<int>(aligned.rows());
+  if (!(options.attached_part_mm > 0) || tree.num_triangles() == 0) return 0;
+  const int parts =
+      part.empty() ? 0 : *std::max_element(part.begin(), part.end()) + 1;
+  std::vector<bool> open(parts, false);  // parts with a border
+  for (int v = 0; v < n; ++v)
+    if (border[v]) open[part[v]] = true;
+  // Roots and the skin vertex under each.
+  std::vector<int> root_skin(n, -1);
+  ParallelFor(0, n, [&](int v) {
+    if (skin[v] || kept[part[v]] || !open[part[v]]) return;
+    const TriangleAabbTree::Hit hit = tree.Closest(aligned.row(v).transpose());
+    if (hit.squared_distance >
+        options.attached_part_mm * options.attached_part_mm)
+      return;
+    int k = 0;
+    hit.barycentric.maxCoeff(&k);
+    root_skin[v] = skin_triangles(hit.triangle, k);
+  });
+  std::vector<int> source(n, -1);
+  std::vector<double> dist(n, std::numeric_limits<double>::infinity());
+  using Item = std::pair<double, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+  std::vector<bool> attached(parts, false);
+  for (int v = 0; v < n; ++v) {
+    if (root_skin[v] < 0) continue;
+    source[v] = root_skin[v];
+    dist[v] = 0;
+    attached[part[v]] = true;
+    queue.push({0.0, v});
+  }
+  while (!queue.empty()) {
+    const auto [d, v] = queue.top();
+    queue.pop();
+    if (d > dist[v]) continue;
+    for (int w : nbr[v]) {
+      const double dw = d + (aligned.row(v) - aligned.row(w)).norm();
+      if (dw < dist[w]) {
+        dist[w] = dw;
+        source[w] = source[v];
+        queue.push({dw, w});
+      }
+    }
+  }
+  for (int v = 0; v < n; ++v) {
+    const int from = source[v];
+    if (from < 0) continue;
+    c->triangle[v] = before.triangle[from];
+    c->barycentric.row(v) = before.barycentric.row(from);
+    c->coverage[v] = before.coverage[from];
+    (*follows)[v] = from;
+  }
+  return static_cast<int>(std::count(attached.begin(), attached.end(), true));
+}
+
+// See CorrespondenceOptions::hidden_full_mm and attached_part_mm: vertices
+// of covered parts off the visible skin, and of open parts rooted on it, take
+// the correspondence of a skin vertex. `follows` (#V) gets that vertex, or -1.
+// Returns the number of attached parts.
+int FollowTheSkin(const std::vector<bool>& skin, const Positions& aligned,
+                  const PolygonFaces& faces, const std::vector<bool>& kept,
+                  const std::vector<int>& part,
+                  const CorrespondenceOptions& options, Correspondence* c,
+                  std::vector<int>* follows) {
   const int n = static_cast<int>(aligned.rows());
   const std::vector<std::vector<int>> nbr = VertexNeighbours(n, faces);
+  follows->assign(n, -1);
   std::vector<int> source(n, -1);
   std::vector<double> depth(n, std::numeric_limits<double>::infinity());
   using Item = std::pair<double, int>;
@@ -731,7 +812,11 @@ void FollowTheSkin(const std::vector<bool>& skin, const Positions& aligned,
     c->triangle[v] = before.triangle[from];
     c->barycentric.row(v) = before.barycentric.row(from);
     c->coverage[v] = before.coverage[from] * factor;
+    (*follows)[v] = from;
   });
+  return FollowRootedParts(skin, aligned, nbr, BorderVertices(n, Edges(faces)),
+                           kept, part, tree, skin_triangles, before, options, c,
+                           follows);
 }
 
 double Coverage(double distance_mm, const CorrespondenceOptions& options) {
@@ -906,10 +991,26 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
     c.distance_mm[i] = std::sqrt(hit.squared_distance);
     c.coverage[i] = kept[part[i]] ? Coverage(c.distance_mm[i], options) : 0.0;
   });
+  std::vector<int> follows;  // the skin vertex a vertex moves with, or -1
   if (!target_skin.empty()) {
-    FollowTheSkin(target_skin, aligned, target_neutral.faces, kept, part,
-                  options, &c);
+    s.parts_attached = FollowTheSkin(target_skin, aligned, target_neutral.faces,
+                                     kept, part, options, &c, &follows);
   }
+  if (options.openings) {
+    NFDT_ASSIGN_OR_RETURN(
+        OpeningTravel travel,
+        ComputeOpeningTravel(s.template_openings, template_neutral,
+                             s.target_openings,
+                             c.placement.Apply(target_neutral.positions),
+                             target_neutral.faces, options.travel));
+    c.travel = std::move(travel.maps);
+    s.travel = travel.BriefReport();
+    if (c.travel.rows() == n && !follows.empty()) {
+      for (int i = 0; i < n; ++i)
+        if (follows[i] >= 0) c.travel.row(i) = c.travel.row(follows[i]);
+    }
+  }
+  if (!follows.empty()) c.follows = std::move(follows);
   for (int i = 0; i < n; ++i) s.covered_vertices += c.coverage[i] > 0;
   s.mean_distance_mm = c.distance_mm.mean();
   s.max_distance_mm = c.distance_mm.maxCoeff();
@@ -924,6 +1025,37 @@ std::vector<int> Correspondence::CoveredVertices() const {
   return out;
 }
 
+std::vector<int> Correspondence::LeadingVertices() const {
+  std::vector<int> out;
+  for (int i = 0; i < num_target_vertices(); ++i) {
+    const bool covered = coverage.size() == 0 || coverage[i] > 0;
+    const bool follower = !follows.empty() && follows[i] >= 0;
+    if (covered && !follower) out.push_back(i);
+  }
+  return out;
+}
+
+absl::Status Correspondence::CopyFollowers(Positions* displacements) const {
+  if (displacements->rows() != num_target_vertices()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "correspondence: ", displacements->rows(), " displacements for ",
+        num_target_vertices(), " target vertices"));
+  }
+  if (follows.empty()) return absl::OkStatus();
+  for (int v = 0; v < num_target_vertices(); ++v) {
+    const int from = follows[v];
+    if (from < 0) continue;
+    const double lead = coverage.size() > 0 ? coverage[from] : 1.0;
+    const double own = coverage.size() > 0 ? coverage[v] : 1.0;
+    if (lead > 0) {
+      displacements->row(v) = displacements->row(from) * (own / lead);
+    } else {
+      displacements->row(v).setZero();
+    }
+  }
+  return absl::OkStatus();
+}
+
 Correspondence Correspondence::Rows(const std::vector<int>& rows) const {
   Correspondence out;
   out.num_template_vertices = num_template_vertices;
@@ -936,12 +1068,14 @@ Correspondence Correspondence::Rows(const std::vector<int>& rows) const {
   out.barycentric.resize(n, 3);
   out.distance_mm.resize(n);
   if (coverage.size() > 0) out.coverage.resize(n);
+  if (travel.size() > 0) out.travel.resize(n, 9);
   for (Eigen::Index k = 0; k < n; ++k) {
     const int r = rows[k];
     out.triangle[k] = triangle[r];
     out.barycentric.row(k) = barycentric.row(r);
     out.distance_mm[k] = distance_mm[r];
     if (coverage.size() > 0) out.coverage[k] = coverage[r];
+    if (travel.size() > 0) out.travel.row(k) = travel.row(r);
   }
   return out;
 }
@@ -953,7 +1087,16 @@ absl::StatusOr<Positions> Correspondence::ToTargetDisplacements(
         "correspondence: ", template_frame_displacements.rows(),
         " displacements for ", num_target_vertices(), " target vertices"));
   }
-  Positions out = placement.Inverse().ApplyLinear(template_frame_displacements);
+  Positions d = template_frame_displacements;
+  if (travel.rows() == d.rows()) {
+    for (Eigen::Index i = 0; i < d.rows(); ++i) {
+      const Eigen::RowVector3d in = d.row(i);
+      for (int r = 0; r < 3; ++r)
+        d(i, r) = travel(i, 3 * r) * in[0] + travel(i, 3 * r + 1) * in[1] +
+                  travel(i, 3 * r + 2) * in[2];
+    }
+  }
+  Positions out = placement.Inverse().ApplyLinear(d);
   if (coverage.size() == out.rows()) out.array().colwise() *= coverage.array();
   return out;
 }

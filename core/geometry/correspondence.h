@@ -27,6 +27,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
+#include "core/geometry/opening_travel.h"
 #include "core/geometry/openings.h"
 #include "core/geometry/surface_fit.h"
 
@@ -164,6 +165,11 @@ struct CorrespondenceOptions {
   // there, with a warning in the summary.
   bool openings = true;
   OpeningOptions opening;
+  // With the openings search: around each matched eye, displacements across
+  // it scale by the ratio of the target's gap to the template's
+  // (opening_travel.h), so a blink closes the target's lids as far as the
+  // template's close its own.
+  OpeningTravelOptions travel;
   // With the openings search: a vertex of a covered part off the visible
   // skin (the inner mouth, a socket behind an eyeball, lashes and tear
   // films) moves with the nearest skin vertex, along the surface for the
@@ -173,6 +179,12 @@ struct CorrespondenceOptions {
   // inner mouth stays still).
   double hidden_full_mm = 10.0;
   double hidden_zero_mm = 40.0;
+  // With the openings search: a part the face does not cover that has a
+  // border (lashes, a tear line, brows as cards; not a closed eyeball or
+  // tooth) and touches the visible skin (vertices within this distance,
+  // template millimetres) moves with the skin under the root nearest each of
+  // its vertices along the part: lashes go with their lid. 0: never.
+  double attached_part_mm = 0.1;
   // Which target vertices the template's face covers (Correspondence::
   // coverage). A connected part of the target takes part when at least
   // `part_min_fraction` of its area, or `part_min_template_fraction` of the
@@ -198,6 +210,7 @@ struct CorrespondenceSummary {
   FitSummary fit;
   int parts = 0;             // connected parts of the target
   int parts_covered = 0;     // of them, taking part
+  int parts_attached = 0;    // not covered, moving with the skin they touch
   int covered_vertices = 0;  // target vertices with coverage > 0
   // What the openings search found ("openings: mouth: contact line, 212
   // vertices, ...", with a warning for each the target lacks); empty
@@ -212,6 +225,9 @@ struct CorrespondenceSummary {
   // The openings themselves (template and target vertex indices), e.g. for
   // shape_checks.h; empty without the search.
   Openings template_openings, target_openings;
+  // The lids' travel gains ("lid travel: left eye 2.13x ..."); empty when
+  // none was scaled.
+  std::string travel;
   std::string BriefReport() const;
 };
 
@@ -232,16 +248,36 @@ struct Correspondence {
   // takes (0 for parts the template lacks: eyeballs, teeth, the back of a
   // head). See CorrespondenceOptions.
   Eigen::VectorXd coverage;
+  // #Vtarget by 9 (row-major 3x3 each), or empty for the identity: the map
+  // a template-frame displacement goes through before it leaves the template
+  // frame (opening_travel.h: the lids' travel on a target whose eyes open
+  // wider or narrower than the template's).
+  Eigen::MatrixXd travel;
+  // #Vtarget, or empty for none: the target vertex whose motion a vertex
+  // copies (-1: its own). Vertices off the visible skin (the inner mouth
+  // behind a closed lip, a socket) and parts rooted on the skin (lashes)
+  // follow a skin vertex: they carry its template triangle, and a network
+  // sees only the vertices they follow (LeadingVertices, CopyFollowers).
+  std::vector<int> follows;
 
   // Indices of the target vertices with coverage > 0, ascending (all when
   // coverage is empty).
   std::vector<int> CoveredVertices() const;
+  // CoveredVertices() less those that follow another (`follows`): the
+  // vertices whose motion is computed; the rest copy it (CopyFollowers).
+  std::vector<int> LeadingVertices() const;
+  // Sets each follower's row of `displacements` (#Vtarget by 3, the
+  // target's frame and units, scaled by coverage as ToTargetDisplacements
+  // gives them) to its leader's, rescaled from the leader's coverage to its
+  // own. INVALID_ARGUMENT on a row count other than #Vtarget.
+  absl::Status CopyFollowers(Positions* displacements) const;
   // The correspondence of the target vertices `rows` only (indices into
-  // this one's; the same template, alignment and placement), e.g. of
-  // CoveredVertices().
+  // this one's; the same template, alignment and placement; no `follows`),
+  // e.g. of LeadingVertices().
   Correspondence Rows(const std::vector<int>& rows) const;
   // Template-frame displacements (#Vtarget by 3, template millimetres) into
-  // the target's frame and units, scaled by coverage: rotation undone,
+  // the target's frame and units, through `travel` and scaled by coverage:
+  // rotation undone,
   // millimetres divided by target_unit_mm. INVALID_ARGUMENT on a row count
   // other than #Vtarget.
   absl::StatusOr<Positions> ToTargetDisplacements(

@@ -430,4 +430,20 @@ Positions PointsAcrossLine(const Positions& positions,
   return out;
 }
 
+Positions OpeningSpans(const Positions& positions, const Opening& opening) {
+  if (!opening.found()) return {};
+  std::vector<double> s;
+  for (int k = 0; k <= 12; ++k) s.push_back(0.2 + 0.6 * k / 12.0);
+  const Eigen::RowVector3d from = positions.row(opening.upper.front());
+  const Eigen::RowVector3d to = positions.row(opening.upper.back());
+  return (PointsAcrossLine(positions, opening.upper, from, to, s) -
+          PointsAcrossLine(positions, opening.lower, from, to, s));
+}
+
+Eigen::VectorXd OpeningGaps(const Positions& positions,
+                            const Opening& opening) {
+  if (!opening.found()) return {};
+  return OpeningSpans(positions, opening).rowwise().norm();
+}
+
 }  // namespace nfdt

@@ -121,6 +121,14 @@ Positions PointsAcrossLine(const Positions& positions,
                            const Eigen::RowVector3d& to,
                            const std::vector<double>& s);
 
+// Spans across an opening (#13 by 3, upper minus lower): its upper and lower
+// line points in `positions` (#V by 3) paired by PointsAcrossLine at 13
+// fractions over the middle 60% of the way from corner to corner (the
+// corners meet in any shape). Empty when the opening was not found.
+Positions OpeningSpans(const Positions& positions, const Opening& opening);
+// Their lengths (#13), the gap across the opening.
+Eigen::VectorXd OpeningGaps(const Positions& positions, const Opening& opening);
+
 }  // namespace nfdt
 
 #endif  // NFDT_CORE_GEOMETRY_OPENINGS_H_

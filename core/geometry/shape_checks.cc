@@ -15,12 +15,13 @@ absl::Status ShapeCheckOptions::Validate() const {
   NFDT_RETURN_IF_ERROR(registration.Validate());
   if (!(lip_shape_fraction > 0) || !(min_lip_opening >= 0) ||
       !(lid_shape_fraction > 0 && lid_shape_fraction <= 1) ||
-      !(min_lid_closure >= 0) || !(flip_degrees > 0 && flip_degrees < 180) ||
-      !(max_stretch_ratio >= 1)) {
+      !(min_lid_closure >= 0) || !(max_lid_crossing >= 0) ||
+      !(flip_degrees > 0 && flip_degrees < 180) || !(max_stretch_ratio >= 1)) {
     return absl::InvalidArgumentError(
         "shape checks: need lip_shape_fraction > 0, min_lip_opening >= 0, "
-        "lid_shape_fraction in (0, 1], min_lid_closure >= 0, flip_degrees in "
-        "(0, 180) and max_stretch_ratio >= 1");
+        "lid_shape_fraction in (0, 1], min_lid_closure >= 0, "
+        "max_lid_crossing >= 0, flip_degrees in (0, 180) and "
+        "max_stretch_ratio >= 1");
   }
   return absl::OkStatus();
 }
@@ -51,22 +52,8 @@ std::string ShapeCheck::BriefReport() const {
 
 namespace {
 
-// Upper and lower line points paired across the opening (same fraction of
-// the way from corner to corner, the middle 60%: the corners meet in any
-// shape), in `p`.
-Eigen::VectorXd Gaps(const Positions& p, const Opening& o) {
-  std::vector<double> s;
-  for (int k = 0; k <= 12; ++k) s.push_back(0.2 + 0.6 * k / 12.0);
-  const Eigen::RowVector3d from = p.row(o.upper.front());
-  const Eigen::RowVector3d to = p.row(o.upper.back());
-  return (PointsAcrossLine(p, o.upper, from, to, s) -
-          PointsAcrossLine(p, o.lower, from, to, s))
-      .rowwise()
-      .norm();
-}
-
 double MeanGap(const Positions& p, const Opening& o, double* max_gap) {
-  const Eigen::VectorXd gap = Gaps(p, o);
+  const Eigen::VectorXd gap = OpeningGaps(p, o);
   if (max_gap) *max_gap = gap.maxCoeff();
   return gap.mean();
 }
@@ -74,16 +61,29 @@ double MeanGap(const Positions& p, const Opening& o, double* max_gap) {
 // Growth of the mean gap (and the largest growth) from neutral to shape.
 double GapGrowth(const Positions& neutral, const Positions& shape,
                  const Opening& o, double* max_growth) {
-  const Eigen::VectorXd g = Gaps(shape, o) - Gaps(neutral, o);
+  const Eigen::VectorXd g = OpeningGaps(shape, o) - OpeningGaps(neutral, o);
   if (max_growth) *max_growth = g.maxCoeff();
   return g.mean();
 }
 
+// Fraction of the neutral gap closed, from the gaps measured along each
+// neutral span's own direction, so lids that pass each other count as
+// closing past 100%, not as opening again; `crossing` gets the farthest
+// the upper line passes below the lower (millimetres, >= 0).
 double Closure(const Positions& neutral, const Positions& shape,
-               const Opening& o) {
-  const double g0 = MeanGap(neutral, o, nullptr);
-  if (!(g0 > 0)) return 0;
-  return 1.0 - MeanGap(shape, o, nullptr) / g0;
+               const Opening& o, double* crossing) {
+  const Positions n = OpeningSpans(neutral, o);
+  const Positions m = OpeningSpans(shape, o);
+  const Eigen::VectorXd g0 = n.rowwise().norm();
+  if (crossing) *crossing = 0;
+  if (!(g0.mean() > 0)) return 0;
+  double signed_sum = 0;
+  for (Eigen::Index k = 0; k < n.rows(); ++k) {
+    const double g = g0[k] > 0 ? m.row(k).dot(n.row(k)) / g0[k] : 0.0;
+    signed_sum += g;
+    if (crossing) *crossing = std::max(*crossing, -g);
+  }
+  return 1.0 - signed_sum / static_cast<double>(n.rows()) / g0.mean();
 }
 
 // The triangles and edges checked: of the visible skin (`skin`, #V flags;
@@ -218,12 +218,13 @@ absl::StatusOr<ShapeCheckSummary> CheckShapes(
         }
       } else {
         const int e = EyeIndex(topen.kind);
-        check.lid_closure_template[e] = Closure(t0, t1, topen);
+        check.lid_closure_template[e] = Closure(t0, t1, topen, nullptr);
         check.lids_checked[e] =
             check.lid_closure_template[e] >= options.lid_shape_fraction;
         if (!gopen.found()) continue;
         check.lids_measured[e] = true;
-        check.lid_closure_target[e] = Closure(g0, g1, gopen);
+        check.lid_closure_target[e] =
+            Closure(g0, g1, gopen, &check.lid_crossing_target_mm[e]);
         if (check.lids_checked[e] &&
             check.lid_closure_target[e] <
                 options.min_lid_closure * check.lid_closure_template[e]) {
@@ -231,6 +232,13 @@ absl::StatusOr<ShapeCheckSummary> CheckShapes(
               "%s lid does not close (%.0f%% of its gap, the template %.0f%%)",
               e == 0 ? "left" : "right", 100 * check.lid_closure_target[e],
               100 * check.lid_closure_template[e]));
+        }
+        const double gap = check.neutral_gap_target_mm[slot];
+        if (check.lid_crossing_target_mm[e] > options.max_lid_crossing * gap) {
+          check.flags.push_back(absl::StrFormat(
+              "%s lids cross (by %.1f mm, limit %.0f%% of the %.1f mm gap)",
+              e == 0 ? "left" : "right", check.lid_crossing_target_mm[e],
+              100 * options.max_lid_crossing, gap));
         }
       }
     }

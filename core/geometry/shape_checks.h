@@ -40,6 +40,10 @@ struct ShapeCheckOptions {
   // template's fraction.
   double lid_shape_fraction = 0.5;
   double min_lid_closure = 0.8;
+  // Closure is measured along each neutral span's direction, so lids that
+  // pass each other close past 100%; flagged "lids cross" when the upper
+  // line passes the lower by more than this fraction of the neutral gap.
+  double max_lid_crossing = 0.1;
   // Flips and stretch are measured on the target's visible skin (Openings::
   // skin: not the inner mouth, sockets, lashes, whose slivers fold in the
   // kit's own shapes) and on the whole template. A triangle flips when its
@@ -70,6 +74,7 @@ struct ShapeCheck {
   bool lids_measured[2] = {false, false};
   double lid_closure_template[2] = {0, 0};
   double lid_closure_target[2] = {0, 0};
+  double lid_crossing_target_mm[2] = {0, 0};  // template frame, >= 0
   // Neutral mean gaps (mouth, left eye, right eye), template and target
   // millimetres in the template frame.
   double neutral_gap_template_mm[3] = {0, 0, 0};

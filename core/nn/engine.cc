@@ -43,8 +43,11 @@ const char* const kAxis[3] = {"x", "y", "z"};
 struct Target {
   Mesh neutral;
   bool same_topology = true;
-  std::vector<int> tokens;       // another topology: target vertex indices
-  Correspondence at_tokens;      // another topology: of `tokens` only
+  std::vector<int> tokens;   // another topology: target vertex indices
+  Correspondence at_tokens;  // another topology: of `tokens` only
+  // Another topology with vertices that follow others (Correspondence::
+  // follows): the whole correspondence, to copy their motion; else empty.
+  Correspondence followers;
   Positions template_at_tokens;  // #tokens by 3, mm
   torch::Tensor code;  // [1, #tokens, D (+ identity_rank)] on the device
   // With an identity prior: its map A at each token (the target's code
@@ -126,8 +129,10 @@ class TorchEngine : public Engine {
           Correspondence correspondence,
           ComputeCorrespondence(tmpl, neutral, options, &summary));
       target->report = summary.BriefReport();
-      target->tokens = correspondence.CoveredVertices();
+      target->tokens = correspondence.LeadingVertices();
       target->at_tokens = correspondence.Rows(target->tokens);
+      if (!correspondence.follows.empty())
+        target->followers = std::move(correspondence);
       NFDT_ASSIGN_OR_RETURN(
           target->template_at_tokens,
           target->at_tokens.InterpolatePositions(tmpl.positions));
@@ -155,7 +160,8 @@ class TorchEngine : public Engine {
     target->bytes = target->code.numel() * 4 + neutral.positions.size() * 8 +
                     target->template_at_tokens.size() * 8 +
                     target->at_tokens.barycentric.size() * 12 +
-                    target->tokens.size() * 4 + target->prior_maps.size() * 4;
+                    target->tokens.size() * 4 + target->prior_maps.size() * 4 +
+                    target->followers.num_target_vertices() * 128;
     std::lock_guard<std::mutex> lock(mutex_);
     if (Touch(id) == nullptr) {
       lru_.push_front(id);
@@ -220,6 +226,9 @@ class TorchEngine : public Engine {
                                   nn::kFeatureChannels);
       const bool prior = model_.config.identity_prior > 0;
       std::vector<float> prior_displacement(prior ? count * nt * 3 : 0);
+      const bool delta =
+          options_.output == EngineOptions::Output::kDeltaTransfer;
+      std::vector<double> delta_displacement(delta ? count * nt * 3 : 0);
       for (int b = 0; b < count; ++b) {
         const Positions& frame = template_frames[begin + b];
         Positions frame_at_tokens;
@@ -228,6 +237,14 @@ class TorchEngine : public Engine {
         } else {
           NFDT_ASSIGN_OR_RETURN(frame_at_tokens,
                                 target->at_tokens.InterpolatePositions(frame));
+        }
+        if (delta) {
+          const Positions d =
+              (frame_at_tokens - target->template_at_tokens) / ds;
+          std::copy(
+              d.data(), d.data() + d.size(),
+              delta_displacement.begin() + static_cast<size_t>(b) * nt * 3);
+          continue;
         }
         FeaturesF f = nn::TemplateFeatures(
             model_.config, target->template_at_tokens, frame_at_tokens);
@@ -245,7 +262,11 @@ class TorchEngine : public Engine {
         }
       }
       torch::Tensor result;
-      if (options_.output == EngineOptions::Output::kIdentityPriorOnly) {
+      if (delta) {
+        result = torch::from_blob(delta_displacement.data(), {count, nt, 3},
+                                  torch::kFloat64)
+                     .clone();
+      } else if (options_.output == EngineOptions::Output::kIdentityPriorOnly) {
         result = torch::from_blob(prior_displacement.data(), {count, nt, 3},
                                   torch::kFloat32)
                      .to(torch::kFloat64)
@@ -282,6 +303,8 @@ class TorchEngine : public Engine {
                               target->at_tokens.ToTargetDisplacements(d));
         Positions all = Positions::Zero(target->neutral.num_vertices(), 3);
         for (int k = 0; k < nt; ++k) all.row(target->tokens[k]) = moved.row(k);
+        if (target->followers.num_target_vertices() > 0)
+          NFDT_RETURN_IF_ERROR(target->followers.CopyFollowers(&all));
         out[begin + b] = std::move(all);
       }
     }

@@ -33,8 +33,11 @@ struct EngineOptions {
   // prior, the prior plus the network's correction). kIdentityPriorOnly:
   // the model's closed-form identity prior alone, the network's output
   // left out (for evaluation rows and guards; Load refuses a model without
-  // a prior with FAILED_PRECONDITION).
-  enum class Output { kModel, kIdentityPriorOnly };
+  // a prior with FAILED_PRECONDITION). kDeltaTransfer: the template's
+  // displacement carried through the target's correspondence (its travel,
+  // followers and coverage), no model: what a target gets before any
+  // learning, to compare with.
+  enum class Output { kModel, kIdentityPriorOnly, kDeltaTransfer };
   Output output = Output::kModel;
 
   absl::Status Validate() const;

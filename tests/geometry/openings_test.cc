@@ -1,5 +1,6 @@
 #include "core/geometry/openings.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -302,6 +303,177 @@ TEST(OpeningsTest, DISABLED_TheIctHeadClosesItsLids) {
     EXPECT_EQ(closing, 1) << blink.name;
     EXPECT_EQ(blink.flipped_target, 0) << blink.name;
   }
+}
+
+
+// The kit's own shapes, an artist's on the head they were made for, through
+// the same checks: the lips part and no skin flips. Their lids show what the
+// lid check measures on such a head: the lines found are the lids' back
+// edges against the eyeballs, and the kit's own blink closes 56% of the gap
+// between them (printed), under the 80% bar of DISABLED_TheIctHeadClosesItsLids.
+TEST(OpeningsTest, TheIctKitsOwnShapesOpenTheLipsWithoutFlips) {
+  const std::string dir = ::nfdt::testing::SharedDataDir();
+  const std::string kit = dir + "/ict-facekit";
+  if (dir.empty() ||
+      !std::ifstream(kit + "/generic_neutral_mesh.obj").good()) {
+    GTEST_SKIP() << "no ICT FaceKit head under ../shared/data";
+  }
+  Faces faces;
+  const Rig rig = faces.TemplateRig();
+  ASSERT_OK_AND_ASSIGN(Mesh head, ReadMesh(kit + "/generic_neutral_mesh.obj"));
+  Rig target;
+  target.neutral = head;
+  for (const char* name :
+       {"jawOpen", "mouthFunnel", "eyeBlink_L", "eyeBlink_R", "mouthSmile_L"}) {
+    ASSERT_OK_AND_ASSIGN(Mesh shape, ReadMesh(kit + "/" + name + ".obj"));
+    target.shapes.push_back({name, shape.positions});
+  }
+  ASSERT_OK_AND_ASSIGN(ShapeCheckSummary checks,
+                       CheckShapes(rig, target, ShapeCheckOptions()));
+  ASSERT_EQ(checks.shapes.size(), 5u);
+  for (const ShapeCheck& s : checks.shapes) {
+    std::printf("kit %s\n", s.BriefReport().c_str());
+    EXPECT_EQ(s.flipped_target, 0) << s.name;
+    if (s.lips_checked) EXPECT_GE(s.lip_opening_ratio, 0.7) << s.name;
+    for (int e = 0; e < 2; ++e) {
+      if (!s.lids_checked[e]) continue;
+      EXPECT_GT(s.lid_closure_target[e], 0.4) << s.name;
+      EXPECT_EQ(s.lid_crossing_target_mm[e], 0) << s.name;
+    }
+  }
+}
+
+// The template's eye stretched to open 1.8 times as high: with the lids'
+// travel scaled (OpeningTravelOptions::eyes), delta transfer's blink closes
+// it as far as the template's closes its own; without, about half as far.
+TEST(OpeningsTest, LidTravelScalesABlinkToAWiderEye) {
+  Faces faces;
+  const Rig rig = faces.TemplateRig();
+  ASSERT_OK_AND_ASSIGN(Openings tmpl, FindTemplateOpenings(rig.neutral));
+  const Opening& eye = tmpl.openings[1];
+  ASSERT_EQ(eye.kind, OpeningKind::kLeftEye);
+  Eigen::RowVector3d c = Eigen::RowVector3d::Zero();
+  for (int v : eye.upper) c += rig.neutral.positions.row(v);
+  for (int v : eye.lower) c += rig.neutral.positions.row(v);
+  c /= static_cast<double>(eye.upper.size() + eye.lower.size());
+  const double width = (rig.neutral.positions.row(eye.upper.front()) -
+                        rig.neutral.positions.row(eye.upper.back()))
+                           .norm();
+  Rig target = rig;
+  for (int v = 0; v < target.neutral.num_vertices(); ++v) {
+    const Eigen::RowVector3d d = rig.neutral.positions.row(v) - c;
+    const double r = d.norm() / width;
+    const double w = r < 0.6 ? 1.0 : (r > 1.2 ? 0.0 : (1.2 - r) / 0.6);
+    target.neutral.positions(v, 1) = c[1] + d[1] * (1 + 0.8 * w);
+  }
+  std::vector<Positions> frames;
+  for (const Blendshape& b : rig.shapes) frames.push_back(b.positions);
+  auto closure = [&](bool scaled, std::string* report) -> double {
+    CorrespondenceOptions options;
+    options.travel.eyes = scaled;
+    CorrespondenceSummary summary;
+    absl::StatusOr<Correspondence> corr = ComputeCorrespondence(
+        rig.neutral, target.neutral, options, &summary);
+    EXPECT_OK(corr.status());
+    if (!corr.ok()) return 0;
+    *report = summary.travel;
+    absl::StatusOr<std::vector<Positions>> moved =
+        DeltaTransfer(*corr, rig.neutral.positions, frames,
+                      target.neutral.positions);
+    EXPECT_OK(moved.status());
+    if (!moved.ok()) return 0;
+    Rig out = target;
+    for (size_t k = 0; k < frames.size(); ++k)
+      out.shapes[k].positions = (*moved)[k];
+    absl::StatusOr<ShapeCheckSummary> checks =
+        CheckShapes(rig, out, ShapeCheckOptions());
+    EXPECT_OK(checks.status());
+    if (!checks.ok()) return 0;
+    for (const ShapeCheck& s : checks->shapes) {
+      if (s.name != "eyeBlink_L") continue;
+      std::printf("%s: %s\n", scaled ? "scaled" : "as is",
+                  s.BriefReport().c_str());
+      EXPECT_TRUE(s.lids_checked[0]);
+      EXPECT_EQ(s.lid_crossing_target_mm[0], 0);
+      return s.lid_closure_target[0] / s.lid_closure_template[0];
+    }
+    ADD_FAILURE() << "no eyeBlink_L";
+    return 0;
+  };
+  std::string plain_report, scaled_report;
+  const double plain = closure(false, &plain_report);
+  const double scaled = closure(true, &scaled_report);
+  EXPECT_EQ(plain_report, "");
+  EXPECT_THAT(scaled_report, HasSubstr("left eye 1.8"));
+  EXPECT_LT(plain, 0.7);
+  EXPECT_GT(scaled, 0.9);
+  EXPECT_LT(scaled, 1.1);
+}
+
+// A strip of lashes rooted on the upper lid (a part of its own, open, that
+// the face does not cover) moves with the lid: each of its vertices copies a
+// lid vertex's correspondence and is not one the network sees.
+TEST(OpeningsTest, LashesRootedOnALidMoveWithIt) {
+  Faces faces;
+  const Rig rig = faces.TemplateRig();
+  ASSERT_OK_AND_ASSIGN(Openings tmpl, FindTemplateOpenings(rig.neutral));
+  const Opening& eye = tmpl.openings[1];
+  Mesh target = rig.neutral;
+  target.uvs.resize(0, 2);
+  target.uv_corners.clear();
+  const int face_vertices = target.num_vertices();
+  // One quad per lid edge in the middle of the line, sticking out 8 mm.
+  Mesh lashes;
+  const int begin = static_cast<int>(eye.upper.size()) / 4;
+  const int end = 3 * static_cast<int>(eye.upper.size()) / 4;
+  const int count = end - begin;
+  lashes.positions.resize(2 * count, 3);
+  for (int i = 0; i < count; ++i) {
+    const Eigen::RowVector3d root =
+        rig.neutral.positions.row(eye.upper[begin + i]);
+    lashes.positions.row(i) = root;
+    lashes.positions.row(count + i) = root + Eigen::RowVector3d(0, 0.5, 8.0);
+  }
+  for (int i = 0; i + 1 < count; ++i) {
+    const int32_t quad[4] = {i, i + 1, count + i + 1, count + i};
+    lashes.faces.Add(quad, 4);
+  }
+  ::nfdt::testing::AppendPart(lashes, &target);
+  // Small and near the face, the strip would count as covered (and follow
+  // the skin as a covered part off it); a stricter normal test leaves it
+  // uncovered, as the ICT head's lashes are, so it must attach by its roots.
+  CorrespondenceOptions options;
+  options.part_max_normal_degrees = 30;
+  CorrespondenceSummary summary;
+  ASSERT_OK_AND_ASSIGN(
+      Correspondence c,
+      ComputeCorrespondence(rig.neutral, target, options, &summary));
+  std::printf("%s\n", summary.BriefReport().c_str());
+  EXPECT_EQ(summary.parts_covered, 1);
+  EXPECT_EQ(summary.parts_attached, 1);
+  ASSERT_EQ(c.follows.size(), static_cast<size_t>(target.num_vertices()));
+  const std::vector<int> leading = c.LeadingVertices();
+  for (int v = face_vertices; v < target.num_vertices(); ++v) {
+    ASSERT_GE(c.follows[v], 0) << "lash vertex " << v;
+    EXPECT_LT(c.follows[v], face_vertices);
+    EXPECT_FALSE(std::binary_search(leading.begin(), leading.end(), v));
+  }
+  const int blink = rig.FindShape("eyeBlink_L");
+  ASSERT_GE(blink, 0);
+  ASSERT_OK_AND_ASSIGN(
+      std::vector<Positions> moved,
+      DeltaTransfer(c, rig.neutral.positions, {rig.shapes[blink].positions},
+                    target.positions));
+  const Positions d = moved[0] - target.positions;
+  for (int v = face_vertices; v < target.num_vertices(); ++v) {
+    EXPECT_NEAR((d.row(v) - d.row(c.follows[v])).norm(), 0, 1e-9);
+    EXPECT_GT(d.row(v).norm(), 1.0) << "lash vertex " << v << " stays";
+  }
+  // Through CopyFollowers (the engine's way): the same.
+  Positions copied = d;
+  copied.bottomRows(target.num_vertices() - face_vertices).setZero();
+  ASSERT_OK(c.CopyFollowers(&copied));
+  EXPECT_NEAR((copied - d).cwiseAbs().maxCoeff(), 0, 1e-9);
 }
 
 }  // namespace

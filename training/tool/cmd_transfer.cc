@@ -18,7 +18,7 @@ namespace nfdt::tool {
 namespace {
 
 struct EngineFlags {
-  std::string model, target, device = "cpu", units = "auto";
+  std::string model, target, device = "cpu", units = "auto", method = "nfdt";
   int threads = 0, batch = 8;
   bool keep_pose = false, map_template = false;
   void Add(FlagSet& flags) {
@@ -33,6 +33,10 @@ struct EngineFlags {
     flags.String("device", &device, "cpu, cuda or cuda:N");
     flags.Int("threads", &threads, "CPU threads (0: all)");
     flags.Int("batch", &batch, "frames per network batch");
+    flags.String("method", &method,
+                 "nfdt (the model as trained), prior (its identity prior "
+                 "alone) or delta (delta transfer through the same "
+                 "registration, no model): to compare what the network adds");
     flags.Bool("map-template", &map_template,
                "frames authored against another neutral of the model's "
                "topology: move them onto the model's template (frame - given "
@@ -64,6 +68,14 @@ absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
     return absl::InvalidArgumentError(
         absl::StrCat("--target-units: ", unit_mm.status().message()));
   EngineOptions eo;
+  if (f.method == "prior") {
+    eo.output = EngineOptions::Output::kIdentityPriorOnly;
+  } else if (f.method == "delta") {
+    eo.output = EngineOptions::Output::kDeltaTransfer;
+  } else if (f.method != "nfdt") {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--method: \"", f.method, "\" is not nfdt, prior or delta"));
+  }
   eo.device = f.device;
   eo.threads = f.threads;
   eo.max_batch = f.batch;
