@@ -41,8 +41,11 @@ const char* const kAxis[3] = {"x", "y", "z"};
 struct Target {
   Mesh neutral;
   bool same_topology = true;
-  std::vector<int> tokens;       // another topology: target vertex indices
-  Correspondence at_tokens;      // another topology: of `tokens` only
+  std::vector<int> tokens;   // another topology: target vertex indices
+  Correspondence at_tokens;  // another topology: of `tokens` only
+  // Another topology with vertices that follow others (Correspondence::
+  // follows): the whole correspondence, to copy their motion; else empty.
+  Correspondence followers;
   Positions template_at_tokens;  // #tokens by 3, mm
   torch::Tensor code;  // [1, #tokens, D (+ identity_rank)] on the device
   // With an identity prior: its map A at each token (the target's code
@@ -124,8 +127,10 @@ class TorchEngine : public Engine {
           Correspondence correspondence,
           ComputeCorrespondence(tmpl, neutral, options, &summary));
       target->report = summary.BriefReport();
-      target->tokens = correspondence.CoveredVertices();
+      target->tokens = correspondence.LeadingVertices();
       target->at_tokens = correspondence.Rows(target->tokens);
+      if (!correspondence.follows.empty())
+        target->followers = std::move(correspondence);
       NFDT_ASSIGN_OR_RETURN(
           target->template_at_tokens,
           target->at_tokens.InterpolatePositions(tmpl.positions));
@@ -153,7 +158,8 @@ class TorchEngine : public Engine {
     target->bytes = target->code.numel() * 4 + neutral.positions.size() * 8 +
                     target->template_at_tokens.size() * 8 +
                     target->at_tokens.barycentric.size() * 12 +
-                    target->tokens.size() * 4 + target->prior_maps.size() * 4;
+                    target->tokens.size() * 4 + target->prior_maps.size() * 4 +
+                    target->followers.num_target_vertices() * 128;
     std::lock_guard<std::mutex> lock(mutex_);
     if (Touch(id) == nullptr) {
       lru_.push_front(id);
@@ -256,6 +262,17 @@ class TorchEngine : public Engine {
       NFDT_ASSIGN_OR_RETURN(frame_at_tokens,
                             target.at_tokens.InterpolatePositions(frame));
     }
+    if (options_.output == EngineOptions::Output::kDeltaTransfer) {
+      const Positions d = (frame_at_tokens - target.template_at_tokens) /
+                          model_.config.displacement_scale_mm;
+      torch::Tensor result;
+      NFDT_RETURN_IF_ERROR(nn::CatchTorch("transfer", [&] {
+        result = torch::from_blob(const_cast<double*>(d.data()), {1, nt, 3},
+                                  torch::kFloat64)
+                     .clone();
+      }));
+      return result;
+    }
     FeaturesF features = nn::TemplateFeatures(
         model_.config, target.template_at_tokens, frame_at_tokens);
     PositionsF prior;  // #tokens by 3, normalised; empty without a prior
@@ -303,6 +320,8 @@ class TorchEngine : public Engine {
                           target.at_tokens.ToTargetDisplacements(d));
     Positions all = Positions::Zero(target.neutral.num_vertices(), 3);
     for (int k = 0; k < nt; ++k) all.row(target.tokens[k]) = moved.row(k);
+    if (target.followers.num_target_vertices() > 0)
+      NFDT_RETURN_IF_ERROR(target.followers.CopyFollowers(&all));
     return all;
   }
 
