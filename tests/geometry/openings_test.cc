@@ -281,10 +281,12 @@ TEST(OpeningsTest, TheIctHeadOpensItsLips) {
 }
 
 // Issue 26's bar for the lids: eyeBlink closes at least 80% of each lid's
-// gap with no flipped skin triangle. Not met (disabled, bar kept): the
-// template's eye opening is 6.8 mm, the head's 12.8 mm at the template's
-// proportions, and delta transfer moves a lid by the template's lid travel,
-// so it closes 46% / 47% (see core/geometry/README.md).
+// gap with no flipped skin triangle. Not met (disabled, bar kept): delta
+// transfer closes 47% / 47% of the gap between the lines found, which on
+// this head are the lids' back edges against the eyeballs; the kit's own
+// blink closes 56% of it (TheIctKitsOwnShapesOpenTheLipsWithoutFlips), and
+// scaling the lids' travel to the gap (OpeningTravelOptions::eyes) reaches
+// 93% by carrying the upper lid past the lower (core/geometry/README.md).
 TEST(OpeningsTest, DISABLED_TheIctHeadClosesItsLids) {
   const std::vector<ShapeCheck> checks =
       IctChecks({"eyeBlink_L", "eyeBlink_R"});
