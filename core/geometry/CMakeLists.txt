@@ -7,6 +7,7 @@ add_library(nfdt_geometry
   head_region.cc
   units.cc
   openings.cc
+  opening_travel.cc
   shape_checks.cc
   surface_fit.cc
   delta_transfer.cc

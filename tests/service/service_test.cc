@@ -2,11 +2,8 @@
 // 127.0.0.1, a real (small) model file, the real client library and CLI.
 #include "server/service.h"
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
 #include <signal.h>
 #include <sys/resource.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -34,6 +31,7 @@
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "nfdt/v1/nfdt.grpc.pb.h"
+#include "tests/service/load.h"
 #include "tests/service/process.h"
 #include "tests/service/test_world.h"
 #include "tests/testing/status_matchers.h"
@@ -229,8 +227,8 @@ TEST_F(ServiceTest, EightConcurrentStreamsGiveTheSingleStreamResult) {
   EXPECT_EQ(s8.frames, kFrames);
   EXPECT_EQ(s8.streams_per_server.at(server.address()), 8);
   ASSERT_EQ(eight.size(), single.size());
-  for (const auto& [i, d] : single) {
-    EXPECT_LT(MaxDiff(d, eight[i]), 1e-4) << "frame " << i;
+  for (const auto& [i, d] : single) {  // bit-identical whatever the batch
+    EXPECT_EQ(MaxDiff(d, eight[i]), 0.0) << "frame " << i;
   }
 }
 
@@ -521,9 +519,9 @@ std::string FileText(const std::string& path) {
 }
 
 TEST_F(ServiceTest, ResumeAfterServerRestartGivesIdenticalFrames) {
-  // One frame per batch, so each result is computed the same way in both runs.
-  const std::vector<std::string> flags = {"--max-batch", "1", "--max-in-flight",
-                                          "1"};
+  // Batches of up to 8 frames form differently in the two runs; a frame's
+  // result does not depend on its batch.
+  const std::vector<std::string> flags = {"--max-batch", "8"};
   const std::string reference = Dir("uninterrupted");
   const std::string resumed = Dir("resumed");
   int port = 0;
@@ -1389,40 +1387,6 @@ TEST_F(LargeTargetTest, LightCallsAnswerWhileLargeRegistrationsRun) {
   EXPECT_LT(worst_frame, 1000);
 }
 
-// GET `path` from 127.0.0.1:`port` over a plain socket: the whole reply.
-std::string HttpGet(int port, const std::string& path) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return "";
-  sockaddr_in address = {};
-  address.sin_family = AF_INET;
-  address.sin_port = htons(static_cast<uint16_t>(port));
-  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  std::string reply;
-  if (connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) ==
-      0) {
-    const std::string request =
-        absl::StrCat("GET ", path, " HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n");
-    if (write(fd, request.data(), request.size()) ==
-        static_cast<ssize_t>(request.size())) {
-      char buffer[4096];
-      for (ssize_t n; (n = read(fd, buffer, sizeof(buffer))) > 0;) {
-        reply.append(buffer, n);
-      }
-    }
-  }
-  close(fd);
-  return reply;
-}
-
-// The value of the series `series` (name and labels) on a metrics page; -1
-// when it is absent.
-double Sample(const std::string& page, const std::string& series) {
-  const std::string key = "\n" + series + " ";
-  const size_t at = page.find(key);
-  if (at == std::string::npos) return -1;
-  return std::atof(page.c_str() + at + key.size());
-}
-
 TEST_F(ServiceTest, MetricsEndpointCountsCallsFramesAndStreams) {
   ServerProcess server;
   ASSERT_OK(server.Start(Model(), *dir_, {"--metrics-listen", "127.0.0.1:0"}));
@@ -1461,6 +1425,7 @@ TEST_F(ServiceTest, MetricsEndpointCountsCallsFramesAndStreams) {
   EXPECT_EQ(Sample(during, "nfdt_frames_total{method=\"Retarget\"}"), 5);
   EXPECT_EQ(Sample(during, "nfdt_frame_latency_seconds_count"), 5);
   EXPECT_EQ(Sample(during, "nfdt_registered_targets"), 2);
+  EXPECT_EQ(Sample(during, "nfdt_batch_frames_sum"), 5);
   stream.End();
   ASSERT_TRUE(stream.Finish().ok());
 
@@ -1483,6 +1448,88 @@ TEST_F(ServiceTest, MetricsEndpointCountsCallsFramesAndStreams) {
                    "\"Retarget\"}"),
             1);
   EXPECT_THAT(HttpGet(port, "/other"), HasSubstr("404"));
+}
+
+// Eight streams at once, each on a target of its own (another topology,
+// each a different neutral): the batcher puts frames of several targets
+// into one engine call (the mean batch and the targets per call come from
+// /metrics), and every frame has the bits it has when its target streams
+// alone with one frame in flight (a batch of one each time).
+TEST_F(ServiceTest, StreamsOnEightTargetsShareBatchesAndKeepTheirBits) {
+  constexpr int kTargets = 8, kSequence = 24;
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_,
+                         {"--max-batch", "8", "--max-batch-wait-ms", "20",
+                          "--metrics-listen", "127.0.0.1:0"}));
+  ASSERT_OK(server.WaitServing());
+  LoadOptions load;
+  load.address = server.address();
+  load.sequence.assign(world_->frames.begin(),
+                       world_->frames.begin() + kSequence);
+  for (int t = 0; t < kTargets; ++t) {
+    load.targets.push_back(world_->target_neutral);
+    load.targets.back().positions *= 1 + 0.03 * t;
+  }
+  load.window = 1;  // alone, one frame in flight: every batch is one frame
+  ASSERT_OK_AND_ASSIGN(load.expected, SingleStreamAnswers(load));
+  load.window = 0;
+  load.streams = kTargets;
+  const std::string before = HttpGet(server.MetricsPort(), "/metrics");
+  ASSERT_OK_AND_ASSIGN(LoadResult r, RunLoad(load));
+  const std::string after = HttpGet(server.MetricsPort(), "/metrics");
+  for (const absl::Status& failure : r.failures) ADD_FAILURE() << failure;
+  EXPECT_EQ(r.frames, kTargets * kSequence);
+  EXPECT_EQ(r.out_of_order, 0);
+  EXPECT_EQ(r.mismatched, 0);
+  auto delta = [&](const std::string& series) {
+    return Sample(after, series) - std::max(0.0, Sample(before, series));
+  };
+  const double batches = delta("nfdt_batch_frames_count");
+  const double frames = delta("nfdt_batch_frames_sum");
+  const double one_target = delta("nfdt_batch_targets_bucket{le=\"1\"}");
+  std::printf(
+      "%d streams on %d targets: %.0f frames in %.0f engine calls (mean "
+      "batch %.2f), %.0f calls carrying several targets\n",
+      kTargets, kTargets, frames, batches, frames / batches,
+      batches - one_target);
+  EXPECT_EQ(frames, kTargets * kSequence);
+  EXPECT_GT(frames / batches, 1.0);
+  EXPECT_GT(batches - one_target, 0);
+}
+
+// The soak of issue 27 at test size (bench/service's nfdt_bench_load --mode
+// soak runs the full one: 64 streams of 600 frames on the default model):
+// 64 streams at once of one 30-frame sequence, on four targets, on
+// loopback. Every stream finishes, every frame is answered once and in
+// order, with the bits of its target's single-stream run. Figures are
+// printed, not asserted.
+TEST_F(ServiceTest,
+       SixtyFourStreamsAnswerEveryFrameInOrderWithSingleStreamBits) {
+  constexpr int kStreams = 64, kTargets = 4, kSequence = 30;
+  ServerProcess server;
+  ASSERT_OK(server.Start(Model(), *dir_, {"--max-batch", "8"}));
+  ASSERT_OK(server.WaitServing());
+  LoadOptions load;
+  load.address = server.address();
+  load.sequence.assign(world_->frames.begin(),
+                       world_->frames.begin() + kSequence);
+  for (int t = 0; t < kTargets; ++t) {
+    load.targets.push_back(world_->target_neutral);
+    load.targets.back().positions *= 1 + 0.05 * t;
+  }
+  ASSERT_OK_AND_ASSIGN(load.expected, SingleStreamAnswers(load));
+  load.streams = kStreams;
+  ASSERT_OK_AND_ASSIGN(LoadResult r, RunLoad(load));
+  std::printf(
+      "%d streams x %d frames: %.1f s, %.0f fps, p50 %.1f ms, p99 %.1f ms, "
+      "server peak RSS %.1f MiB\n",
+      kStreams, kSequence, r.seconds, r.frames / r.seconds,
+      Percentile(r.latency_ms, 0.5), Percentile(r.latency_ms, 0.99),
+      server.PeakResidentBytes() / 1048576.0);
+  for (const absl::Status& failure : r.failures) ADD_FAILURE() << failure;
+  EXPECT_EQ(r.frames, kStreams * kSequence);
+  EXPECT_EQ(r.out_of_order, 0);
+  EXPECT_EQ(r.mismatched, 0);
 }
 
 }  // namespace

@@ -20,8 +20,8 @@ namespace {
 
 struct EngineFlags {
   std::string model, target, device = "cpu", units = "auto", up = "auto",
-                                             front = "auto";
-  int threads = 0, batch = 8;
+                             front = "auto", method = "nfdt";
+  int threads = 0;
   bool keep_pose = false, map_template = false;
   void Add(FlagSet& flags) {
     flags.String("model", &model, "model file (nfdt train)", true);
@@ -40,7 +40,10 @@ struct EngineFlags {
                "already (a registered subject): use it as it is");
     flags.String("device", &device, "cpu, cuda or cuda:N");
     flags.Int("threads", &threads, "CPU threads (0: all)");
-    flags.Int("batch", &batch, "frames per network batch");
+    flags.String("method", &method,
+                 "nfdt (the model as trained), prior (its identity prior "
+                 "alone) or delta (delta transfer through the same "
+                 "registration, no model): to compare what the network adds");
     flags.Bool("map-template", &map_template,
                "frames authored against another neutral of the model's "
                "topology: move them onto the model's template (frame - given "
@@ -95,9 +98,16 @@ absl::StatusOr<std::unique_ptr<Engine>> Open(const EngineFlags& f,
   absl::StatusOr<TargetOptions> to = ReadTargetFlags(f);
   if (!to.ok()) return to.status();
   EngineOptions eo;
+  if (f.method == "prior") {
+    eo.output = EngineOptions::Output::kIdentityPriorOnly;
+  } else if (f.method == "delta") {
+    eo.output = EngineOptions::Output::kDeltaTransfer;
+  } else if (f.method != "nfdt") {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--method: \"", f.method, "\" is not nfdt, prior or delta"));
+  }
   eo.device = f.device;
   eo.threads = f.threads;
-  eo.max_batch = f.batch;
   absl::StatusOr<std::unique_ptr<Engine>> engine = Engine::Load(f.model, eo);
   if (!engine.ok()) return engine.status();
   absl::StatusOr<Mesh> mesh = ReadMesh(f.target);
