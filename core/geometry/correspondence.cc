@@ -1035,12 +1035,22 @@ Correspondence ForWholeTarget(const Correspondence& inner,
   c.distance_mm = Eigen::VectorXd::Constant(
       num_vertices, std::numeric_limits<double>::infinity());
   c.coverage = Eigen::VectorXd::Zero(num_vertices);
+  if (inner.travel.size() > 0) {
+    c.travel = Eigen::MatrixXd::Zero(num_vertices, 9);
+    c.travel.col(0).setOnes();
+    c.travel.col(4).setOnes();
+    c.travel.col(8).setOnes();
+  }
+  if (!inner.follows.empty()) c.follows.assign(num_vertices, -1);
   for (size_t k = 0; k < head.vertices.size(); ++k) {
     const int v = head.vertices[k];
     c.triangle[v] = inner.triangle[k];
     c.barycentric.row(v) = inner.barycentric.row(k);
     c.distance_mm[v] = inner.distance_mm[k];
     c.coverage[v] = inner.coverage[k] * head.fade[k];
+    if (inner.travel.size() > 0) c.travel.row(v) = inner.travel.row(k);
+    if (!inner.follows.empty() && inner.follows[k] >= 0)
+      c.follows[v] = head.vertices[inner.follows[k]];
   }
   return c;
 }

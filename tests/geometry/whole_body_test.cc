@@ -211,10 +211,12 @@ TEST(WholeBodyTest, MakeHumanInDecimetresOpensItsLipsAndKeepsItsBody) {
 }
 
 // Issue 26's bar for the lids, on MakeHuman: eyeBlink closes at least 80%
-// of each lid's gap. Not met (disabled, bar kept, as for the ICT head):
-// delta transfer through the registration closes 78% / 79% (the template
-// 96%), 1 flipped triangle each (core/geometry/README.md).
-TEST(WholeBodyTest, DISABLED_MakeHumanClosesItsLids) {
+// of each lid's gap. Delta transfer through the registration closes 83% /
+// 84% (the template 96%), measured along the neutral's spans (78% / 79%
+// measured as the remaining distance between the lines, which counts a
+// lid's sideways slide as gap), with 1 flipped triangle each, not asserted
+// here (core/geometry/README.md).
+TEST(WholeBodyTest, MakeHumanClosesItsLids) {
   const std::optional<Mesh> mh = ReadSharedMesh(kMakeHuman);
   if (!mh) GTEST_SKIP() << "no " << kMakeHuman << " under ../shared/data";
   const std::vector<ShapeCheck> checks =
