@@ -4,7 +4,10 @@ add_library(nfdt_geometry
   mesh.cc
   aabb_tree.cc
   correspondence.cc
+  head_region.cc
+  units.cc
   openings.cc
+  opening_travel.cc
   shape_checks.cc
   surface_fit.cc
   delta_transfer.cc

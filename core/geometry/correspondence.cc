@@ -103,24 +103,6 @@ absl::StatusOr<Similarity> FitSimilarity(const Positions& source,
   return out;
 }
 
-absl::StatusOr<double> ParseUnits(const std::string& name) {
-  if (name == "auto") return 0.0;
-  if (name == "mm") return kMillimetre;
-  if (name == "cm") return kCentimetre;
-  if (name == "in") return kInch;
-  if (name == "m") return kMetre;
-  return absl::InvalidArgumentError(absl::StrCat(
-      "units \"", name, "\": expected one of auto, mm, cm, in, m"));
-}
-
-std::string UnitsName(double unit_mm) {
-  if (unit_mm == kMillimetre) return "mm";
-  if (unit_mm == kCentimetre) return "cm";
-  if (unit_mm == kInch) return "in";
-  if (unit_mm == kMetre) return "m";
-  return absl::StrFormat("x%g mm", unit_mm);
-}
-
 absl::Status AlignmentOptions::Validate() const {
   if (!(target_unit_mm >= 0) || !std::isfinite(target_unit_mm)) {
     return absl::InvalidArgumentError(
@@ -531,6 +513,10 @@ absl::Status CorrespondenceOptions::Validate() const {
     return absl::InvalidArgumentError(
         "correspondence: need 0 <= hidden_full_mm < hidden_zero_mm (finite)");
   }
+  if (!(attached_part_mm >= 0) || !std::isfinite(attached_part_mm)) {
+    return absl::InvalidArgumentError(
+        "correspondence: attached_part_mm must be finite and >= 0");
+  }
   if (!(part_max_normal_degrees > 0 && part_max_normal_degrees <= 180)) {
     return absl::InvalidArgumentError(
         "correspondence: part_max_normal_degrees must be in (0, 180]");
@@ -541,17 +527,21 @@ absl::Status CorrespondenceOptions::Validate() const {
         "correspondence: part_min_fraction must be in [0, 1] and "
         "part_min_template_fraction >= 0");
   }
+  NFDT_RETURN_IF_ERROR(travel.Validate());
   return fitting.Validate();
 }
 
 std::string CorrespondenceSummary::BriefReport() const {
   return absl::StrCat(
-      alignment.BriefReport(), "; ", openings, openings.empty() ? "" : "; ",
-      fit.BriefReport(),
-      absl::StrFormat("; %d of %d parts covered (%d vertices); closest-point "
-                      "distance mean %.3f, max %.3f mm",
-                      parts_covered, parts, covered_vertices, mean_distance_mm,
-                      max_distance_mm));
+      head_located ? head.BriefReport() + "; " : "", alignment.BriefReport(),
+      "; ", openings, openings.empty() ? "" : "; ", travel,
+      travel.empty() ? "" : "; ", fit.BriefReport(),
+      absl::StrFormat("; %d of %d parts covered", parts_covered, parts),
+      parts_attached > 0 ? absl::StrFormat(", %d attached", parts_attached)
+                         : std::string(),
+      absl::StrFormat(" (%d vertices); closest-point distance mean %.3f, max "
+                      "%.3f mm",
+                      covered_vertices, mean_distance_mm, max_distance_mm));
 }
 
 namespace {
@@ -661,14 +651,88 @@ double Smoothstep(double x, double full, double zero) {
   return 1.0 - t * t * (3.0 - 2.0 * t);
 }
 
-// See CorrespondenceOptions::hidden_full_mm: vertices of covered parts off
-// the visible skin take the correspondence of their nearest skin vertex.
-void FollowTheSkin(const std::vector<bool>& skin, const Positions& aligned,
-                   const PolygonFaces& faces, const std::vector<bool>& kept,
-                   const std::vector<int>& part,
-                   const CorrespondenceOptions& options, Correspondence* c) {
+// See CorrespondenceOptions::attached_part_mm: a part the face does not
+// cover, with a border (not closed like an eyeball or a tooth) and vertices
+// within attached_part_mm of the visible skin (its roots), moves with the
+// skin under its roots: every vertex takes the skin vertex under the root
+// nearest to it along the part (a lash tip with its lash's root, not with
+// whatever skin lies nearest the tip). `tree` holds `skin_triangles` (the
+// skin's); `before` is the correspondence of the skin. Returns how many
+// parts were attached.
+int FollowRootedParts(
+    const std::vector<bool>& skin, const Positions& aligned,
+    const std::vector<std::vector<int>>& nbr, const std::vector<bool>& border,
+    const std::vector<bool>& kept, const std::vector<int>& part,
+    const TriangleAabbTree& tree, const Triangles& skin_triangles,
+    const Correspondence& before, const CorrespondenceOptions& options,
+    Correspondence* c, std::vector<int>* follows) {
+  const int n = static_cast<int>(aligned.rows());
+  if (!(options.attached_part_mm > 0) || tree.num_triangles() == 0) return 0;
+  const int parts =
+      part.empty() ? 0 : *std::max_element(part.begin(), part.end()) + 1;
+  std::vector<bool> open(parts, false);  // parts with a border
+  for (int v = 0; v < n; ++v)
+    if (border[v]) open[part[v]] = true;
+  // Roots and the skin vertex under each.
+  std::vector<int> root_skin(n, -1);
+  ParallelFor(0, n, [&](int v) {
+    if (skin[v] || kept[part[v]] || !open[part[v]]) return;
+    const TriangleAabbTree::Hit hit = tree.Closest(aligned.row(v).transpose());
+    if (hit.squared_distance >
+        options.attached_part_mm * options.attached_part_mm)
+      return;
+    int k = 0;
+    hit.barycentric.maxCoeff(&k);
+    root_skin[v] = skin_triangles(hit.triangle, k);
+  });
+  std::vector<int> source(n, -1);
+  std::vector<double> dist(n, std::numeric_limits<double>::infinity());
+  using Item = std::pair<double, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+  std::vector<bool> attached(parts, false);
+  for (int v = 0; v < n; ++v) {
+    if (root_skin[v] < 0) continue;
+    source[v] = root_skin[v];
+    dist[v] = 0;
+    attached[part[v]] = true;
+    queue.push({0.0, v});
+  }
+  while (!queue.empty()) {
+    const auto [d, v] = queue.top();
+    queue.pop();
+    if (d > dist[v]) continue;
+    for (int w : nbr[v]) {
+      const double dw = d + (aligned.row(v) - aligned.row(w)).norm();
+      if (dw < dist[w]) {
+        dist[w] = dw;
+        source[w] = source[v];
+        queue.push({dw, w});
+      }
+    }
+  }
+  for (int v = 0; v < n; ++v) {
+    const int from = source[v];
+    if (from < 0) continue;
+    c->triangle[v] = before.triangle[from];
+    c->barycentric.row(v) = before.barycentric.row(from);
+    c->coverage[v] = before.coverage[from];
+    (*follows)[v] = from;
+  }
+  return static_cast<int>(std::count(attached.begin(), attached.end(), true));
+}
+
+// See CorrespondenceOptions::hidden_full_mm and attached_part_mm: vertices
+// of covered parts off the visible skin, and of open parts rooted on it, take
+// the correspondence of a skin vertex. `follows` (#V) gets that vertex, or -1.
+// Returns the number of attached parts.
+int FollowTheSkin(const std::vector<bool>& skin, const Positions& aligned,
+                  const PolygonFaces& faces, const std::vector<bool>& kept,
+                  const std::vector<int>& part,
+                  const CorrespondenceOptions& options, Correspondence* c,
+                  std::vector<int>* follows) {
   const int n = static_cast<int>(aligned.rows());
   const std::vector<std::vector<int>> nbr = VertexNeighbours(n, faces);
+  follows->assign(n, -1);
   std::vector<int> source(n, -1);
   std::vector<double> depth(n, std::numeric_limits<double>::infinity());
   using Item = std::pair<double, int>;
@@ -731,7 +795,11 @@ void FollowTheSkin(const std::vector<bool>& skin, const Positions& aligned,
     c->triangle[v] = before.triangle[from];
     c->barycentric.row(v) = before.barycentric.row(from);
     c->coverage[v] = before.coverage[from] * factor;
+    (*follows)[v] = from;
   });
+  return FollowRootedParts(skin, aligned, nbr, BorderVertices(n, Edges(faces)),
+                           kept, part, tree, skin_triangles, before, options, c,
+                           follows);
 }
 
 double Coverage(double distance_mm, const CorrespondenceOptions& options) {
@@ -742,23 +810,11 @@ double Coverage(double distance_mm, const CorrespondenceOptions& options) {
   return 1.0 - t * t * (3.0 - 2.0 * t);  // smoothstep down
 }
 
-}  // namespace
-
-absl::StatusOr<Correspondence> ComputeCorrespondence(
+// ComputeCorrespondence on a target as it is (no head search), both meshes
+// and the options validated.
+absl::StatusOr<Correspondence> RegisterAsDelivered(
     const Mesh& template_neutral, const Mesh& target_neutral,
     const CorrespondenceOptions& options, CorrespondenceSummary* summary) {
-  NFDT_RETURN_IF_ERROR(options.Validate());
-  if (absl::Status s = template_neutral.Validate(); !s.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("template neutral: ", s.message()));
-  }
-  if (absl::Status s = target_neutral.Validate(); !s.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("target neutral: ", s.message()));
-  }
-  if (target_neutral.num_vertices() == 0) {
-    return absl::InvalidArgumentError("target neutral: no vertices");
-  }
   Correspondence c;
   c.num_template_vertices = template_neutral.num_vertices();
   c.template_triangles = Triangulate(template_neutral.faces);
@@ -906,13 +962,185 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
     c.distance_mm[i] = std::sqrt(hit.squared_distance);
     c.coverage[i] = kept[part[i]] ? Coverage(c.distance_mm[i], options) : 0.0;
   });
+  std::vector<int> follows;  // the skin vertex a vertex moves with, or -1
   if (!target_skin.empty()) {
-    FollowTheSkin(target_skin, aligned, target_neutral.faces, kept, part,
-                  options, &c);
+    s.parts_attached = FollowTheSkin(target_skin, aligned, target_neutral.faces,
+                                     kept, part, options, &c, &follows);
   }
+  if (options.openings) {
+    NFDT_ASSIGN_OR_RETURN(
+        OpeningTravel travel,
+        ComputeOpeningTravel(s.template_openings, template_neutral,
+                             s.target_openings,
+                             c.placement.Apply(target_neutral.positions),
+                             target_neutral.faces, options.travel));
+    c.travel = std::move(travel.maps);
+    s.travel = travel.BriefReport();
+    if (c.travel.rows() == n && !follows.empty()) {
+      for (int i = 0; i < n; ++i)
+        if (follows[i] >= 0) c.travel.row(i) = c.travel.row(follows[i]);
+    }
+  }
+  if (!follows.empty()) c.follows = std::move(follows);
   for (int i = 0; i < n; ++i) s.covered_vertices += c.coverage[i] > 0;
   s.mean_distance_mm = c.distance_mm.mean();
   s.max_distance_mm = c.distance_mm.maxCoeff();
+  return c;
+}
+
+// The head region of `target` (HeadRegion::vertices) turned upright
+// (HeadRegion::rotation), with the faces whose corners all lie in it,
+// renumbered.
+Mesh HeadMesh(const Mesh& target, const HeadRegion& head) {
+  std::vector<int> index(target.num_vertices(), -1);
+  Mesh out;
+  out.positions.resize(static_cast<Eigen::Index>(head.vertices.size()), 3);
+  for (size_t k = 0; k < head.vertices.size(); ++k) {
+    index[head.vertices[k]] = static_cast<int>(k);
+    out.positions.row(static_cast<Eigen::Index>(k)) =
+        target.positions.row(head.vertices[k]) * head.rotation.transpose();
+  }
+  std::vector<int32_t> face;
+  for (int f = 0; f < target.num_faces(); ++f) {
+    face.clear();
+    for (int i = 0; i < target.faces.arity(f); ++i) {
+      const int v = index[target.faces.face(f)[i]];
+      if (v < 0) break;
+      face.push_back(v);
+    }
+    if (static_cast<int>(face.size()) == target.faces.arity(f))
+      out.faces.Add(face.data(), static_cast<int>(face.size()));
+  }
+  return out;
+}
+
+// `inner` (of the head region, turned upright) for every vertex of the
+// target: its similarities composed with the turn, the region's rows in
+// place with their coverage faded out towards the region's edge, the rest
+// not registered (see Correspondence::distance_mm).
+Correspondence ForWholeTarget(const Correspondence& inner,
+                              const HeadRegion& head, int num_vertices) {
+  Correspondence c;
+  c.num_template_vertices = inner.num_template_vertices;
+  c.template_triangles = inner.template_triangles;
+  c.target_unit_mm = inner.target_unit_mm;
+  c.target_to_template = inner.target_to_template;
+  c.target_to_template.rotation =
+      inner.target_to_template.rotation * head.rotation;
+  c.placement = inner.placement;
+  c.placement.rotation = inner.placement.rotation * head.rotation;
+  c.triangle.assign(num_vertices, 0);
+  c.barycentric = Positions::Zero(num_vertices, 3);
+  c.barycentric.col(0).setOnes();
+  c.distance_mm = Eigen::VectorXd::Constant(
+      num_vertices, std::numeric_limits<double>::infinity());
+  c.coverage = Eigen::VectorXd::Zero(num_vertices);
+  if (inner.travel.size() > 0) {
+    c.travel = Eigen::MatrixXd::Zero(num_vertices, 9);
+    c.travel.col(0).setOnes();
+    c.travel.col(4).setOnes();
+    c.travel.col(8).setOnes();
+  }
+  if (!inner.follows.empty()) c.follows.assign(num_vertices, -1);
+  for (size_t k = 0; k < head.vertices.size(); ++k) {
+    const int v = head.vertices[k];
+    c.triangle[v] = inner.triangle[k];
+    c.barycentric.row(v) = inner.barycentric.row(k);
+    c.distance_mm[v] = inner.distance_mm[k];
+    c.coverage[v] = inner.coverage[k] * head.fade[k];
+    if (inner.travel.size() > 0) c.travel.row(v) = inner.travel.row(k);
+    if (!inner.follows.empty() && inner.follows[k] >= 0)
+      c.follows[v] = head.vertices[inner.follows[k]];
+  }
+  return c;
+}
+
+// Openings found on the head region, renumbered into the whole target.
+void OpeningsForWholeTarget(const HeadRegion& head, int num_vertices,
+                            Openings* openings) {
+  for (Opening& o : openings->openings) {
+    for (int& v : o.upper) v = head.vertices[v];
+    for (int& v : o.lower) v = head.vertices[v];
+  }
+  const auto expand = [&](const auto& per_region, auto zero) {
+    std::vector<decltype(zero)> out;
+    if (per_region.empty()) return out;
+    out.assign(num_vertices, zero);
+    for (size_t k = 0; k < head.vertices.size(); ++k)
+      out[head.vertices[k]] = per_region[k];
+    return out;
+  };
+  openings->side = expand(openings->side, 0);
+  openings->skin = expand(openings->skin, false);
+}
+
+}  // namespace
+
+absl::StatusOr<Correspondence> ComputeCorrespondence(
+    const Mesh& template_neutral, const Mesh& target_neutral,
+    const CorrespondenceOptions& options, CorrespondenceSummary* summary) {
+  NFDT_RETURN_IF_ERROR(options.Validate());
+  if (absl::Status s = template_neutral.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("template neutral: ", s.message()));
+  }
+  if (absl::Status s = target_neutral.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("target neutral: ", s.message()));
+  }
+  if (target_neutral.num_vertices() == 0) {
+    return absl::InvalidArgumentError("target neutral: no vertices");
+  }
+  if (!options.align || options.keep_pose || !options.locate_head ||
+      target_neutral.num_faces() == 0) {
+    return RegisterAsDelivered(template_neutral, target_neutral, options,
+                               summary);
+  }
+  HeadOptions head_options = options.head;
+  head_options.target_unit_mm = options.alignment.target_unit_mm;
+  HeadSummary head_summary;
+  absl::StatusOr<HeadRegion> located =
+      LocateHead(target_neutral, head_options, &head_summary);
+  if (!located.ok()) {
+    return absl::Status(
+        located.status().code(),
+        absl::StrCat("target neutral: ", located.status().message()));
+  }
+  const HeadRegion& head = *located;
+  CorrespondenceOptions inner = options;
+  inner.locate_head = false;
+  inner.alignment.target_unit_mm = head.unit_mm;
+  // A found turn needs both cues (a neck and the face's side); a given
+  // direction is taken as it is.
+  const bool turn = !head.rotation.isIdentity(0) &&
+                    (head.up_source == HeadRegion::Source::kGiven ||
+                     head.front_source == HeadRegion::Source::kGiven ||
+                     (head.up_source == HeadRegion::Source::kFound &&
+                      head.front_source == HeadRegion::Source::kFound));
+  CorrespondenceSummary local;
+  CorrespondenceSummary& s = summary ? *summary : local;
+  absl::StatusOr<Correspondence> c;
+  if (!head.body && !turn) {
+    c = RegisterAsDelivered(template_neutral, target_neutral, inner, &s);
+  } else {
+    const Mesh region = HeadMesh(target_neutral, head);
+    c = RegisterAsDelivered(template_neutral, region, inner, &s);
+    if (c.ok()) {
+      c = ForWholeTarget(*c, head, target_neutral.num_vertices());
+      OpeningsForWholeTarget(head, target_neutral.num_vertices(),
+                             &s.target_openings);
+      s.covered_vertices = 0;
+      for (int i = 0; i < c->num_target_vertices(); ++i)
+        s.covered_vertices += c->coverage[i] > 0;
+    }
+  }
+  s.head_located = true;
+  s.head = std::move(head_summary);
+  if (!c.ok()) {
+    return absl::Status(
+        c.status().code(),
+        absl::StrCat(c.status().message(), " (", s.head.BriefReport(), ")"));
+  }
   return c;
 }
 
@@ -922,6 +1150,37 @@ std::vector<int> Correspondence::CoveredVertices() const {
     if (coverage.size() == 0 || coverage[i] > 0) out.push_back(i);
   }
   return out;
+}
+
+std::vector<int> Correspondence::LeadingVertices() const {
+  std::vector<int> out;
+  for (int i = 0; i < num_target_vertices(); ++i) {
+    const bool covered = coverage.size() == 0 || coverage[i] > 0;
+    const bool follower = !follows.empty() && follows[i] >= 0;
+    if (covered && !follower) out.push_back(i);
+  }
+  return out;
+}
+
+absl::Status Correspondence::CopyFollowers(Positions* displacements) const {
+  if (displacements->rows() != num_target_vertices()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "correspondence: ", displacements->rows(), " displacements for ",
+        num_target_vertices(), " target vertices"));
+  }
+  if (follows.empty()) return absl::OkStatus();
+  for (int v = 0; v < num_target_vertices(); ++v) {
+    const int from = follows[v];
+    if (from < 0) continue;
+    const double lead = coverage.size() > 0 ? coverage[from] : 1.0;
+    const double own = coverage.size() > 0 ? coverage[v] : 1.0;
+    if (lead > 0) {
+      displacements->row(v) = displacements->row(from) * (own / lead);
+    } else {
+      displacements->row(v).setZero();
+    }
+  }
+  return absl::OkStatus();
 }
 
 Correspondence Correspondence::Rows(const std::vector<int>& rows) const {
@@ -936,12 +1195,14 @@ Correspondence Correspondence::Rows(const std::vector<int>& rows) const {
   out.barycentric.resize(n, 3);
   out.distance_mm.resize(n);
   if (coverage.size() > 0) out.coverage.resize(n);
+  if (travel.size() > 0) out.travel.resize(n, 9);
   for (Eigen::Index k = 0; k < n; ++k) {
     const int r = rows[k];
     out.triangle[k] = triangle[r];
     out.barycentric.row(k) = barycentric.row(r);
     out.distance_mm[k] = distance_mm[r];
     if (coverage.size() > 0) out.coverage[k] = coverage[r];
+    if (travel.size() > 0) out.travel.row(k) = travel.row(r);
   }
   return out;
 }
@@ -953,7 +1214,16 @@ absl::StatusOr<Positions> Correspondence::ToTargetDisplacements(
         "correspondence: ", template_frame_displacements.rows(),
         " displacements for ", num_target_vertices(), " target vertices"));
   }
-  Positions out = placement.Inverse().ApplyLinear(template_frame_displacements);
+  Positions d = template_frame_displacements;
+  if (travel.rows() == d.rows()) {
+    for (Eigen::Index i = 0; i < d.rows(); ++i) {
+      const Eigen::RowVector3d in = d.row(i);
+      for (int r = 0; r < 3; ++r)
+        d(i, r) = travel(i, 3 * r) * in[0] + travel(i, 3 * r + 1) * in[1] +
+                  travel(i, 3 * r + 2) * in[2];
+    }
+  }
+  Positions out = placement.Inverse().ApplyLinear(d);
   if (coverage.size() == out.rows()) out.array().colwise() *= coverage.array();
   return out;
 }

@@ -1,6 +1,7 @@
 // Surface correspondence from a target neutral of any topology to the template
 // neutral, for targets as studios deliver them (their own units and pose, a
-// whole head with eyes and teeth around the face): the template is aligned
+// whole head with eyes and teeth around the face, or a whole body): the head
+// is found (head_region.h) and turned upright, the template is aligned
 // onto the target (AlignToTemplate: units, rotation, translation and the
 // face's proportions), its mouth and eye openings are found on the target
 // (openings.h), it is fitted onto it non-rigidly with the openings held
@@ -26,9 +27,12 @@
 #include "Eigen/SparseCore"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "core/geometry/head_region.h"
 #include "core/geometry/mesh.h"
+#include "core/geometry/opening_travel.h"
 #include "core/geometry/openings.h"
 #include "core/geometry/surface_fit.h"
+#include "core/geometry/units.h"
 
 namespace nfdt {
 
@@ -56,18 +60,6 @@ absl::StatusOr<Similarity> FitSimilarity(const Positions& source,
                                          const Positions& target,
                                          const Eigen::VectorXd& weights = {},
                                          bool with_scale = true);
-
-// Units of a target mesh file: OBJ carries none, and DCCs default to
-// centimetres (Maya), metres (Blender, glTF) or inches. Millimetres per unit.
-inline constexpr double kMillimetre = 1.0;
-inline constexpr double kCentimetre = 10.0;
-inline constexpr double kInch = 25.4;
-inline constexpr double kMetre = 1000.0;
-// "mm", "cm", "in", "m" -> millimetres per unit; "auto" -> 0 (detected).
-// INVALID_ARGUMENT naming the accepted spellings otherwise.
-absl::StatusOr<double> ParseUnits(const std::string& name);
-// The inverse for reports: "mm", "cm", "in", "m" or "x<factor> mm".
-std::string UnitsName(double unit_mm);
 
 struct AlignmentOptions {
   // Millimetres per target unit (kCentimetre for a head modelled in cm...);
@@ -150,6 +142,16 @@ struct CorrespondenceOptions {
   // Between two different faces the alignment finds a turn of a few degrees
   // and a shift of millimetres that such a target does not have.
   bool keep_pose = false;
+  // Find the head first (head_region.h; not with keep_pose): on a whole
+  // body only the head region (down to a little below the neck) is
+  // registered and moves, the motion fading out towards the region's lower
+  // edge; a target whose up and face directions are given, or found from a
+  // neck and the face's side, is turned to +y up, +z front before the
+  // alignment. Units come from alignment.target_unit_mm when given, else
+  // from the head's height when a neck is found (head.target_unit_mm is not
+  // read). false: the whole target as delivered.
+  bool locate_head = true;
+  HeadOptions head;
   AlignmentOptions alignment;
   // Fit the template onto the target before taking closest points. Without
   // it a target's lips and eyes map to wherever the template's nearest
@@ -164,6 +166,11 @@ struct CorrespondenceOptions {
   // there, with a warning in the summary.
   bool openings = true;
   OpeningOptions opening;
+  // With the openings search: around each matched eye, displacements across
+  // it scale by the ratio of the target's gap to the template's
+  // (opening_travel.h), so a blink closes the target's lids as far as the
+  // template's close its own.
+  OpeningTravelOptions travel;
   // With the openings search: a vertex of a covered part off the visible
   // skin (the inner mouth, a socket behind an eyeball, lashes and tear
   // films) moves with the nearest skin vertex, along the surface for the
@@ -173,6 +180,12 @@ struct CorrespondenceOptions {
   // inner mouth stays still).
   double hidden_full_mm = 10.0;
   double hidden_zero_mm = 40.0;
+  // With the openings search: a part the face does not cover that has a
+  // border (lashes, a tear line, brows as cards; not a closed eyeball or
+  // tooth) and touches the visible skin (vertices within this distance,
+  // template millimetres) moves with the skin under the root nearest each of
+  // its vertices along the part: lashes go with their lid. 0: never.
+  double attached_part_mm = 0.1;
   // Which target vertices the template's face covers (Correspondence::
   // coverage). A connected part of the target takes part when at least
   // `part_min_fraction` of its area, or `part_min_template_fraction` of the
@@ -194,10 +207,15 @@ struct CorrespondenceOptions {
 };
 
 struct CorrespondenceSummary {
+  // Where the head was found (with locate_head); the counts below are of
+  // the head region.
+  bool head_located = false;
+  HeadSummary head;
   AlignmentSummary alignment;
   FitSummary fit;
   int parts = 0;             // connected parts of the target
   int parts_covered = 0;     // of them, taking part
+  int parts_attached = 0;    // not covered, moving with the skin they touch
   int covered_vertices = 0;  // target vertices with coverage > 0
   // What the openings search found ("openings: mouth: contact line, 212
   // vertices, ...", with a warning for each the target lacks); empty
@@ -212,6 +230,9 @@ struct CorrespondenceSummary {
   // The openings themselves (template and target vertex indices), e.g. for
   // shape_checks.h; empty without the search.
   Openings template_openings, target_openings;
+  // The lids' travel gains ("lid travel: left eye 2.13x ..."); empty when
+  // none was scaled.
+  std::string travel;
   std::string BriefReport() const;
 };
 
@@ -227,21 +248,44 @@ struct Correspondence {
   // #Vtarget by 3 barycentric coordinates (>= 0, sum 1) of the closest point
   // within its triangle, weights of the triangle's three corners in order.
   Positions barycentric;
-  Eigen::VectorXd distance_mm;  // #Vtarget distance to the fitted template
+  // #Vtarget distance to the fitted template; infinity for a vertex below
+  // a whole body's head region (not registered; triangle 0, barycentric
+  // (1, 0, 0), coverage 0).
+  Eigen::VectorXd distance_mm;
   // #Vtarget in [0, 1]: how much of the template's motion a target vertex
   // takes (0 for parts the template lacks: eyeballs, teeth, the back of a
-  // head). See CorrespondenceOptions.
+  // head, a body below the head region). See CorrespondenceOptions.
   Eigen::VectorXd coverage;
+  // #Vtarget by 9 (row-major 3x3 each), or empty for the identity: the map
+  // a template-frame displacement goes through before it leaves the template
+  // frame (opening_travel.h: the lids' travel on a target whose eyes open
+  // wider or narrower than the template's).
+  Eigen::MatrixXd travel;
+  // #Vtarget, or empty for none: the target vertex whose motion a vertex
+  // copies (-1: its own). Vertices off the visible skin (the inner mouth
+  // behind a closed lip, a socket) and parts rooted on the skin (lashes)
+  // follow a skin vertex: they carry its template triangle, and a network
+  // sees only the vertices they follow (LeadingVertices, CopyFollowers).
+  std::vector<int> follows;
 
   // Indices of the target vertices with coverage > 0, ascending (all when
   // coverage is empty).
   std::vector<int> CoveredVertices() const;
+  // CoveredVertices() less those that follow another (`follows`): the
+  // vertices whose motion is computed; the rest copy it (CopyFollowers).
+  std::vector<int> LeadingVertices() const;
+  // Sets each follower's row of `displacements` (#Vtarget by 3, the
+  // target's frame and units, scaled by coverage as ToTargetDisplacements
+  // gives them) to its leader's, rescaled from the leader's coverage to its
+  // own. INVALID_ARGUMENT on a row count other than #Vtarget.
+  absl::Status CopyFollowers(Positions* displacements) const;
   // The correspondence of the target vertices `rows` only (indices into
-  // this one's; the same template, alignment and placement), e.g. of
-  // CoveredVertices().
+  // this one's; the same template, alignment and placement; no `follows`),
+  // e.g. of LeadingVertices().
   Correspondence Rows(const std::vector<int>& rows) const;
   // Template-frame displacements (#Vtarget by 3, template millimetres) into
-  // the target's frame and units, scaled by coverage: rotation undone,
+  // the target's frame and units, through `travel` and scaled by coverage:
+  // rotation undone,
   // millimetres divided by target_unit_mm. INVALID_ARGUMENT on a row count
   // other than #Vtarget.
   absl::StatusOr<Positions> ToTargetDisplacements(
@@ -272,7 +316,9 @@ struct Correspondence {
 // Computes the correspondence of `target_neutral` (its own units) onto
 // `template_neutral` (millimetres). FAILED_PRECONDITION when no part of the
 // target lies on the template's face after alignment (not a face, turned
-// away, wrong units).
+// away, wrong units). On a whole body (CorrespondenceOptions::locate_head)
+// the head region is registered and every other vertex gets coverage 0;
+// the result is for every target vertex, in the target's order.
 // A target vertex on a border (a lip of a closed mouth, an eyelid) takes its
 // template triangle from a point half-way to its neighbours' mean, so it
 // lands on its own side of a slit whose two edges touch; a vertex on a side

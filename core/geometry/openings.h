@@ -70,7 +70,7 @@ struct OpeningOptions {
   // this fraction of the opening's width of the template's (the target
   // aligned onto the template) and its width is within [min, max] times
   // the template's.
-  double max_offset = 0.5;
+  double max_offset = 0.75;
   double min_width_ratio = 0.5;
   double max_width_ratio = 2.0;
   // Visibility rays along each vertex normal (template millimetres): a
@@ -120,6 +120,14 @@ Positions PointsAcrossLine(const Positions& positions,
                            const Eigen::RowVector3d& from,
                            const Eigen::RowVector3d& to,
                            const std::vector<double>& s);
+
+// Spans across an opening (#13 by 3, upper minus lower): its upper and lower
+// line points in `positions` (#V by 3) paired by PointsAcrossLine at 13
+// fractions over the middle 60% of the way from corner to corner (the
+// corners meet in any shape). Empty when the opening was not found.
+Positions OpeningSpans(const Positions& positions, const Opening& opening);
+// Their lengths (#13), the gap across the opening.
+Eigen::VectorXd OpeningGaps(const Positions& positions, const Opening& opening);
 
 }  // namespace nfdt
 

@@ -24,8 +24,6 @@ struct EngineOptions {
   int threads = 0;             // CPU intra-op threads (0: all cores)
   // Registered targets are kept in an LRU under this budget (bytes).
   int64_t target_cache_bytes = int64_t{512} << 20;
-  // Frames run through the network together (memory grows with it).
-  int max_batch = 8;
   // Non-zero: refuse a model trained for another template topology
   // (TopologyHash of the expected template neutral).
   uint64_t expected_template_topology = 0;
@@ -33,8 +31,11 @@ struct EngineOptions {
   // prior, the prior plus the network's correction). kIdentityPriorOnly:
   // the model's closed-form identity prior alone, the network's output
   // left out (for evaluation rows and guards; Load refuses a model without
-  // a prior with FAILED_PRECONDITION).
-  enum class Output { kModel, kIdentityPriorOnly };
+  // a prior with FAILED_PRECONDITION). kDeltaTransfer: the template's
+  // displacement carried through the target's correspondence (its travel,
+  // followers and coverage), no model: what a target gets before any
+  // learning, to compare with.
+  enum class Output { kModel, kIdentityPriorOnly, kDeltaTransfer };
   Output output = Output::kModel;
 
   absl::Status Validate() const;
@@ -58,11 +59,22 @@ struct ModelInfo {
 // correspondence.h).
 struct TargetOptions {
   // Millimetres per unit of the target's coordinates (10: centimetres);
-  // 0: detected among mm, cm, in and m.
+  // 0: detected (core/geometry/correspondence.h: from the head's height
+  // among mm, cm, dm, in and m when a neck is found, else mm, cm or m).
   double unit_mm = 0;
   // The target is in the template's frame and millimetres already (a
   // registered subject): see CorrespondenceOptions::keep_pose.
   bool keep_pose = false;
+  // The target's up and face directions in its own coordinates; zero:
+  // found from the mesh (core/geometry/head_region.h, HeadOptions).
+  Eigen::RowVector3d up = Eigen::RowVector3d::Zero();
+  Eigen::RowVector3d front = Eigen::RowVector3d::Zero();
+};
+
+// One frame of a call that may mix targets (Engine::TransferBatch).
+struct TargetFrame {
+  std::string target_id;     // a registered target
+  Positions template_frame;  // #Vtemplate by 3, millimetres
 };
 
 class Engine {
@@ -101,13 +113,26 @@ class Engine {
   virtual absl::StatusOr<Mesh> TargetNeutral(
       const std::string& target_id) const = 0;
 
-  // Transfers template frames (each #Vtemplate by 3, millimetres) onto the
-  // target. Returns the target displacements from its neutral (each
-  // #Vtarget by 3, in the target's frame and units). Thread-safe; frames are
-  // batched internally.
-  virtual absl::StatusOr<std::vector<Positions>> Transfer(
+  // Transfers frames of any registered targets in one call (the server's
+  // batcher sends the frames of every stream together). Each frame runs
+  // through the network on its own, with the shapes and operations of a call
+  // holding that frame alone, so its result is bit-identical whatever else
+  // the call carries. Returns one result per frame, in order: the target
+  // displacements from its neutral (#Vtarget by 3, in the target's frame and
+  // units), or that frame's own error (NOT_FOUND: target unknown or evicted;
+  // INVALID_ARGUMENT: the frame); a failure of the device is the error of
+  // every frame not yet finished. Thread-safe.
+  //
+  //   auto results = engine->TransferBatch({{id_a, frame}, {id_b, frame}});
+  virtual std::vector<absl::StatusOr<Positions>> TransferBatch(
+      const std::vector<TargetFrame>& frames) = 0;
+
+  // Transfers template frames (each #Vtemplate by 3, millimetres) onto one
+  // target through TransferBatch: all displacements, or the first failing
+  // frame's error (a bad frame's message names it, "frame 2: ...").
+  absl::StatusOr<std::vector<Positions>> Transfer(
       const std::string& target_id,
-      const std::vector<Positions>& template_frames) = 0;
+      const std::vector<Positions>& template_frames);
 };
 
 }  // namespace nfdt
