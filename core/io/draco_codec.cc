@@ -162,6 +162,29 @@ absl::StatusOr<DeclaredCounts> PeekCounts(const std::string& bytes) {
           " attributes, the first of type ", att_type, ", data type ",
           data_type, ", ", components, " components"));
     }
+    // A kd-tree cloud of bitstream < 2.3 sizes its attribute by a second
+    // count further on (kd_tree_attributes_decoder.cc, the old-bitstream
+    // path), which the first does not bound: it must be the same.
+    if (header.encoder_method == draco::POINT_CLOUD_KD_TREE_ENCODING &&
+        version < DRACO_BITSTREAM_VERSION(2, 3)) {
+      uint8_t normalized = 0, method = 0, level = 0;
+      uint16_t old_id = 0;
+      uint32_t unique_id = 0, data_points = 0;
+      if (!buffer.Decode(&normalized)) return truncated;
+      const bool id_read = version < DRACO_BITSTREAM_VERSION(1, 3)
+                               ? buffer.Decode(&old_id)
+                               : draco::DecodeVarint(&unique_id, &buffer);
+      if (!id_read || !buffer.Decode(&method) || !buffer.Decode(&level) ||
+          !buffer.Decode(&data_points)) {
+        return truncated;
+      }
+      if (data_points != counts.points) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "Draco: kd-tree point cloud (bitstream ", header.version_major, ".",
+            header.version_minor, ") declares ", counts.points,
+            " points in its header and ", data_points, " in its data"));
+      }
+    }
     return counts;
   }
   if (header.encoder_type != draco::TRIANGULAR_MESH) {

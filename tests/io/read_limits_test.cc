@@ -76,6 +76,18 @@ TEST(ReadLimitsTest, DracoCountsAreCheckedBeforeDecoding) {
   EXPECT_THAT(DecodePositionsDraco(wide),
               StatusIs(absl::StatusCode::kInvalidArgument,
                        HasSubstr("255 components")));
+  // A kd-tree cloud of bitstream 2.2 whose data declares 2^31 points after a
+  // header of 3 (the old kd-tree decoder sized its attribute by the second:
+  // 25 GB; found by fuzzing). Then: method, compression level, the count.
+  std::string kd_tree = DracoHeader(2, 2, 0, /*KD_TREE*/ 1);
+  const int32_t three = 3;
+  const uint32_t data_points = 0x80000000u;
+  kd_tree.append(reinterpret_cast<const char*>(&three), 4);
+  kd_tree += positions + std::string("", 2);
+  kd_tree.append(reinterpret_cast<const char*>(&data_points), 4);
+  EXPECT_THAT(DecodePositionsDraco(kd_tree),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("3 points in its header and 2147483648")));
   // A sequential mesh of one face and 2^32 - 1 points.
   const std::string sequential = DracoHeader(2, 2, /*TRIANGULAR_MESH*/ 1, 0) +
                                  Varint(1) + Varint(0xffffffffu) + '\1';
