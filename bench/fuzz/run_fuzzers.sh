@@ -3,10 +3,11 @@
 # libFuzzer targets of fuzz/ with clang, AddressSanitizer and
 # UndefinedBehaviorSanitizer into BUILD_DIR (default build-fuzz), runs each
 # for SECONDS (default 60) from a copy of its seed corpus and prints, per
-# target: runs, runs per second, edges covered, corpus size and crashes
-# (inputs saved under BUILD_DIR/crashes/<target>/). Prints figures; asserts
-# nothing. Single allocations over 1 GiB count as crashes (-malloc_limit_mb),
-# which is how an allocation bomb shows.
+# target: runs, runs per second, edges covered, corpus size, crashes
+# (inputs saved under BUILD_DIR/crashes/<target>/) and slow units (inputs
+# over 10 s, not errors). Prints figures; asserts nothing. Single
+# allocations over 1 GiB count as crashes (-malloc_limit_mb), which is how an
+# allocation bomb shows.
 set -u
 seconds=${1:-60}
 build=${2:-build-fuzz}
@@ -28,7 +29,7 @@ fi
 CCACHE_BASEDIR=$src nice cmake --build "$build" -j2 \
   --target "${targets[@]/#/nfdt_fuzz_}" >"$build/build.log" 2>&1 ||
   { echo "build failed, see $build/build.log"; exit 1; }
-printf "%-9s %9s %9s %7s %7s %8s\n" target runs "runs/s" edges corpus crashes
+printf "%-9s %9s %9s %7s %7s %8s %5s\n" target runs "runs/s" edges corpus crashes slow
 for t in "${targets[@]}"; do
   corpus="$build/corpus/$t"
   crashes="$build/crashes/$t"
@@ -45,7 +46,10 @@ for t in "${targets[@]}"; do
   runs=$(grep -o "^#[0-9]*" "$log" | tail -1 | tr -d '#')
   runs=${runs:-0}
   edges=$(grep -o "cov: [0-9]*" "$log" | tail -1 | awk '{print $2}')
-  printf "%-9s %9s %9s %7s %7s %8s\n" "$t" "$runs" \
+  # crash-, oom-, timeout- and leak- files are crashes; slow-unit- files
+  # (an input over 10 s, not an error) are counted apart.
+  printf "%-9s %9s %9s %7s %7s %8s %5s\n" "$t" "$runs" \
     "$(( runs / (seconds > 0 ? seconds : 1) ))" "${edges:-?}" \
-    "$(ls "$corpus" | wc -l)" "$(ls "$crashes" | wc -l)"
+    "$(ls "$corpus" | wc -l)" "$(ls "$crashes" | grep -vc '^slow-unit-')" \
+    "$(ls "$crashes" | grep -c '^slow-unit-')"
 done
