@@ -70,6 +70,14 @@ absl::Status Mesh::Validate() const {
   }
   const int nv = num_vertices();
   for (int f = 0; f < faces.num_faces(); ++f) {
+    // Offsets rise by at least 3 and stay within the corners: checked
+    // before a face's corners are read (a decreasing offset could point
+    // past them while the last one still matches).
+    if (faces.offsets[f + 1] > faces.num_corners()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "face ", f, " ends at corner ", faces.offsets[f + 1],
+          " but there are ", faces.num_corners(), " corners"));
+    }
     if (faces.arity(f) < 3) {
       return absl::InvalidArgumentError(absl::StrCat(
           "face ", f, " has ", faces.arity(f), " corners, at least 3 needed"));

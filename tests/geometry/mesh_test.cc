@@ -51,6 +51,13 @@ TEST(MeshTest, ValidateNamesTheProblem) {
                                        HasSubstr("vertex 2")));
   EXPECT_THAT(Mesh().Validate(), StatusIs(absl::StatusCode::kInvalidArgument,
                                           HasSubstr("no vertices")));
+  // Offsets {0, 7, 4} over 4 corners: the last matches, the first face
+  // would read past the corners (a model file found by fuzzing).
+  Mesh past_end = m;
+  past_end.faces.offsets = {0, 7, 4};
+  EXPECT_THAT(past_end.Validate(),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("face 0 ends at corner 7 but there are 4")));
 }
 
 TEST(MeshTest, RigValidationChecksShapes) {

@@ -1,5 +1,5 @@
-// Whether this test binary was built with a sanitizer (scripts/sanitize.sh,
-// scripts/sanitize-thread.sh). ASan and TSan reserve terabytes of address
+// Whether this test binary was built with a sanitizer (scripts/sanitize.sh
+// address or thread). ASan and TSan reserve terabytes of address
 // space for their shadow, so an RLIMIT_AS cap stops a sanitized process from
 // starting, and resident memory counts their shadow and quarantine.
 #ifndef NFDT_TESTS_TESTING_SANITIZERS_H_
