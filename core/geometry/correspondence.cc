@@ -1058,9 +1058,11 @@ Correspondence ForWholeTarget(const Correspondence& inner,
 // Openings found on the head region, renumbered into the whole target.
 void OpeningsForWholeTarget(const HeadRegion& head, int num_vertices,
                             Openings* openings) {
-  for (Opening& o : openings->openings) {
-    for (int& v : o.upper) v = head.vertices[v];
-    for (int& v : o.lower) v = head.vertices[v];
+  for (std::vector<Opening>* list : {&openings->openings, &openings->margins}) {
+    for (Opening& o : *list) {
+      for (int& v : o.upper) v = head.vertices[v];
+      for (int& v : o.lower) v = head.vertices[v];
+    }
   }
   const auto expand = [&](const auto& per_region, auto zero) {
     std::vector<decltype(zero)> out;

@@ -43,18 +43,19 @@ namespace {
 constexpr double kMinGapMm = 0.5;
 
 // Along-the-surface distance (edges of `faces`, positions `p`) from the
-// opening's line vertices, up to `limit` (infinity beyond), and for each
-// vertex reached the line vertex it is nearest (-1 beyond).
+// line vertices of `o` and of its front edges `m`, up to `limit` (infinity
+// beyond), and for each vertex reached the line vertex it is nearest (-1
+// beyond).
 std::vector<double> DistanceFromLines(const Positions& p,
                                       const std::vector<std::vector<int>>& nbr,
-                                      const Opening& o, double limit,
-                                      std::vector<int>* nearest) {
+                                      const Opening& o, const Opening& m,
+                                      double limit, std::vector<int>* nearest) {
   const int n = static_cast<int>(p.rows());
   std::vector<double> dist(n, std::numeric_limits<double>::infinity());
   nearest->assign(n, -1);
   using Item = std::pair<double, int>;
   std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
-  for (const std::vector<int>* line : {&o.upper, &o.lower}) {
+  for (const std::vector<int>* line : {&o.upper, &o.lower, &m.upper, &m.lower}) {
     for (int v : *line) {
       if (dist[v] == 0) continue;
       dist[v] = 0;
@@ -112,20 +113,27 @@ absl::StatusOr<OpeningTravel> ComputeOpeningTravel(
     const Opening& t = template_openings.openings[k];
     const Opening& o = target_openings.openings[k];
     if (t.kind == OpeningKind::kMouth || !t.found() || !o.found()) continue;
-    for (const std::vector<int>* line : {&o.upper, &o.lower})
+    // Gaps between the front edges (the lids' margins), where a blink
+    // closes.
+    const Opening& tm = k < template_openings.margins.size()
+                            ? template_openings.margins[k]
+                            : t;
+    const Opening& om =
+        k < target_openings.margins.size() ? target_openings.margins[k] : o;
+    for (const std::vector<int>* line : {&o.upper, &o.lower, &om.upper, &om.lower})
       for (int v : *line)
         if (v < 0 || v >= n)
           return absl::InvalidArgumentError(
               "opening travel: a target line vertex is out of range");
     const double template_gap =
-        OpeningGaps(template_neutral.positions, t).mean();
-    const double target_gap = OpeningGaps(placed_target, o).mean();
+        OpeningGaps(template_neutral.positions, tm).mean();
+    const double target_gap = OpeningGaps(placed_target, om).mean();
     travel.template_gap_mm[k] = template_gap;
     travel.target_gap_mm[k] = target_gap;
     if (!(template_gap >= kMinGapMm) || !(target_gap >= kMinGapMm)) continue;
     const double gain = std::clamp(target_gap / template_gap, options.min_gain,
                                    options.max_gain);
-    const Eigen::RowVector3d axis = AcrossAxis(placed_target, o);
+    const Eigen::RowVector3d axis = AcrossAxis(placed_target, om);
     if (axis.isZero() || gain == 1) continue;
     travel.gain[k] = gain;
     if (nbr.empty()) nbr = VertexNeighbours(n, faces);
@@ -141,7 +149,7 @@ absl::StatusOr<OpeningTravel> ComputeOpeningTravel(
     const double reach = options.reach * width;
     std::vector<int> nearest;
     const std::vector<double> dist =
-        DistanceFromLines(placed_target, nbr, o, reach, &nearest);
+        DistanceFromLines(placed_target, nbr, o, om, reach, &nearest);
     // The corners do not travel: the gain tapers to none over the outer
     // `corner_taper` of the way from corner to corner.
     const Eigen::RowVector3d from = placed_target.row(o.upper.front());

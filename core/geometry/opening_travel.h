@@ -25,14 +25,19 @@
 namespace nfdt {
 
 struct OpeningTravelOptions {
-  // Scale the lids' travel (both eyes). Off by default: the lines found on
-  // a head whose lids have a thickness over an eyeball are the lids' back
-  // edges, and an artist's blink closes only part of the gap between them
-  // (the ICT kit's own eyeBlink 56%), so scaling the template's full closure
-  // to that gap carries the upper lid past the lower one (core/geometry/
-  // README.md). The mouth is never scaled: a closed target mouth has no gap
-  // to compare with the template's open one.
-  bool eyes = false;
+  // Scale the lids' travel (both eyes), by the gap between the lids' front
+  // edges (Openings::margins) against the template's: on a head whose lids
+  // have a thickness over an eyeball the lines found are the back edges,
+  // where a blink closes only part of the way (the ICT kit's own eyeBlink
+  // 56%, against 82% between the front edges). The mouth is never scaled:
+  // a closed target mouth has no gap to compare with the template's open
+  // one. On by default: on the ICT head it takes the default model's
+  // eyeBlink from 81% / 84% to 92% / 93% of the gap and delta transfer's
+  // from 78% / 79% to 89% / 88%; on the training world's validation people
+  // it changed no error (irregular kind: 0.720 mm either way; their eyes
+  // are border loops near the template's gap). `nfdt transfer
+  // --lid-travel=false` turns it off.
+  bool eyes = true;
   // The gain (target gap / template gap, both at the target's size in the
   // template frame) is clamped to [min_gain, max_gain].
   double min_gain = 0.5;
@@ -53,12 +58,13 @@ struct OpeningTravel {
   // scaled.
   Eigen::MatrixXd maps;
   // Per opening (openings.h order): the gain applied, 1 when not scaled,
-  // and the gaps compared (mean over the middle 60% of the lines,
-  // OpeningGaps; template frame, millimetres at the target's size).
+  // and the gaps compared (between the front edges, mean over the middle
+  // 60% of the lines, OpeningGaps; template frame, millimetres at the
+  // target's size).
   double gain[3] = {1, 1, 1};
   double template_gap_mm[3] = {0, 0, 0};
   double target_gap_mm[3] = {0, 0, 0};
-  // "lid travel: left eye 2.13x (gap 14.5 mm vs 6.8), right eye 2.10x ..."
+  // "lid travel: left eye 1.15x (gap 7.9 mm vs 6.8), right eye 1.12x ..."
   // or empty when nothing was scaled.
   std::string BriefReport() const;
 };

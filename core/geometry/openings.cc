@@ -7,6 +7,7 @@
 #include <map>
 #include <queue>
 #include <set>
+#include <unordered_map>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
@@ -40,10 +41,12 @@ int Opening::num_vertices() const {
 absl::Status OpeningOptions::Validate() const {
   if (!(side_radius >= 0) || !(max_offset > 0) || !(min_width_ratio > 0) ||
       !(max_width_ratio >= min_width_ratio) || !(ray_length_mm > 0) ||
-      !std::isfinite(max_width_ratio) || !std::isfinite(ray_length_mm)) {
+      !std::isfinite(max_width_ratio) || !std::isfinite(ray_length_mm) ||
+      !(margin_radius >= 0) || !std::isfinite(margin_radius)) {
     return absl::InvalidArgumentError(
         "openings: need side_radius >= 0, max_offset > 0, 0 < "
-        "min_width_ratio <= max_width_ratio and ray_length_mm > 0 (finite)");
+        "min_width_ratio <= max_width_ratio, ray_length_mm > 0 (finite) and "
+        "margin_radius >= 0 (finite)");
   }
   return absl::OkStatus();
 }
@@ -145,14 +148,20 @@ void SplitLoop(const Positions& p, const std::vector<int>& loop, Opening* out) {
 
 // Side labels: multi-source Dijkstra along the edges of `faces` from every
 // found opening's line, up to side_radius times the template opening's
-// width; the corners seed no side.
+// width; the corners seed no side. `distance` gets each vertex's distance
+// along the surface from the nearest line (infinity beyond the radius) and
+// `source` the line vertex (or corner) it is nearest (-1 beyond).
 std::vector<int> SideLabels(const Positions& p, const PolygonFaces& faces,
                             const std::vector<Opening>& openings,
-                            const std::vector<double>& radius) {
+                            const std::vector<double>& radius,
+                            std::vector<double>* distance,
+                            std::vector<int>* source) {
   const int n = static_cast<int>(p.rows());
+  source->assign(n, -1);
   const std::vector<std::vector<int>> nbr = VertexNeighbours(n, faces);
   std::vector<int> side(n, 0);
-  std::vector<double> dist(n, std::numeric_limits<double>::infinity());
+  std::vector<double>& dist = *distance;
+  dist.assign(n, std::numeric_limits<double>::infinity());
   std::vector<double> reach(n, 0);
   using Item = std::pair<double, int>;
   std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
@@ -165,6 +174,7 @@ std::vector<int> SideLabels(const Positions& p, const PolygonFaces& faces,
       dist[corner] = 0;
       side[corner] = 0;
       reach[corner] = radius[k];
+      (*source)[corner] = corner;
       queue.push({0.0, corner});
     }
     for (int s = 0; s < 2; ++s) {
@@ -175,6 +185,7 @@ std::vector<int> SideLabels(const Positions& p, const PolygonFaces& faces,
         dist[v] = 0;
         side[v] = static_cast<int>(2 * k + 1 + s);
         reach[v] = radius[k];
+        (*source)[v] = v;
         queue.push({0.0, v});
       }
     }
@@ -189,11 +200,56 @@ std::vector<int> SideLabels(const Positions& p, const PolygonFaces& faces,
         dist[w] = dw;
         side[w] = side[v];
         reach[w] = reach[v];
+        (*source)[w] = (*source)[v];
         queue.push({dw, w});
       }
     }
   }
   return side;
+}
+
+// Openings::margins for opening number k (see there): `side` and `dist`
+// from SideLabels, `radius` the search radius along the surface. The mouth
+// keeps its line (closed lips meet at their front edges).
+Opening FrontEdges(const Positions& p, const Opening& o, int k,
+                   const std::vector<int>& side,
+                   const std::vector<double>& dist,
+                   const std::vector<int>& source, double radius) {
+  if (!o.found() || o.kind == OpeningKind::kMouth) return o;
+  const Eigen::RowVector3d mean = OpeningSpans(p, o).colwise().mean();
+  if (!(mean.norm() > 0)) return o;
+  const Eigen::RowVector3d across = mean / mean.norm();  // lower to upper
+  Opening out = o;
+  for (int s = 0; s < 2; ++s) {
+    const std::vector<int>& line = s == 0 ? o.upper : o.lower;
+    const int label = 2 * k + 1 + s;
+    // How far a vertex lies across towards the other side.
+    const double sign = s == 0 ? -1.0 : 1.0;
+    const auto towards = [&](int v) { return sign * p.row(v).dot(across); };
+    std::vector<int> best(line.begin(), line.end());
+    std::unordered_map<int, size_t> index;
+    for (size_t i = 1; i + 1 < line.size(); ++i) index[line[i]] = i;
+    for (int v = 0; v < static_cast<int>(p.rows()); ++v) {
+      if (side[v] != label || !(dist[v] <= radius)) continue;
+      const auto it = index.find(source[v]);
+      if (it == index.end()) continue;
+      if (towards(v) > towards(best[it->second])) best[it->second] = v;
+    }
+    // Where some of the line lies behind a front edge, a line vertex whose
+    // own column offers nothing further across (the front edge passes it
+    // by, fed from its neighbours' columns) is left out.
+    bool any_moved = false;
+    for (size_t i = 1; i + 1 < line.size(); ++i)
+      any_moved = any_moved || best[i] != line[i];
+    std::vector<int>& edge = s == 0 ? out.upper : out.lower;
+    edge.clear();
+    for (size_t i = 0; i < best.size(); ++i) {
+      const bool corner = i == 0 || i + 1 == best.size();
+      if (any_moved && !corner && best[i] == line[i]) continue;
+      if (edge.empty() || edge.back() != best[i]) edge.push_back(best[i]);
+    }
+  }
+  return out;
 }
 
 }  // namespace
@@ -240,7 +296,12 @@ absl::StatusOr<Openings> FindTemplateOpenings(const Mesh& template_neutral,
     radius.push_back(options.side_radius * shapes[chosen[c]].width);
     out.openings.push_back(std::move(o));
   }
-  out.side = SideLabels(p, template_neutral.faces, out.openings, radius);
+  std::vector<double> dist;
+  std::vector<int> source;
+  out.side = SideLabels(p, template_neutral.faces, out.openings, radius, &dist,
+                        &source);
+  // The template's loops have no thickness: they are their front edges.
+  out.margins = out.openings;
   return out;
 }
 
@@ -334,13 +395,14 @@ absl::StatusOr<Openings> FindTargetOpenings(const Openings& template_openings,
     if (edges.uses[e] == 1) mesh_border.insert(edges.edges[e]);
 
   std::vector<bool> taken(loops.size(), false);
-  std::vector<double> radius;
+  std::vector<double> radius, widths;
   for (size_t k = 0; k < template_openings.openings.size(); ++k) {
     const Opening& t = template_openings.openings[k];
     std::vector<int> tloop = t.upper;
     tloop.insert(tloop.end(), t.lower.rbegin() + 1, t.lower.rend() - 1);
     const LoopShape ts = ShapeOf(template_neutral.positions, tloop);
     radius.push_back(options.side_radius * ts.width);
+    widths.push_back(ts.width);
     int best = -1;
     double best_d = std::numeric_limits<double>::infinity();
     for (size_t l = 0; l < loops.size(); ++l) {
@@ -371,7 +433,15 @@ absl::StatusOr<Openings> FindTargetOpenings(const Openings& template_openings,
   PolygonFaces used_faces;
   for (int f = 0; f < faces.num_faces(); ++f)
     if (used(faces.face(f)[0])) used_faces.Add(faces.face(f), faces.arity(f));
-  out.side = SideLabels(aligned, used_faces, out.openings, radius);
+  std::vector<double> dist;
+  std::vector<int> source;
+  out.side = SideLabels(aligned, used_faces, out.openings, radius, &dist,
+                        &source);
+  for (size_t k = 0; k < out.openings.size(); ++k) {
+    out.margins.push_back(FrontEdges(aligned, out.openings[k],
+                                     static_cast<int>(k), out.side, dist,
+                                     source, options.margin_radius * widths[k]));
+  }
   return out;
 }
 

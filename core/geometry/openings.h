@@ -56,6 +56,18 @@ struct Openings {
   // surface, take the side of the nearest line vertex (none when that is a
   // corner: the skin beyond the corners belongs to neither side).
   std::vector<int> side;
+  // Per opening (same order): its front edges, the lines where the two
+  // sides come nearest each other. Where a lid has a thickness over an
+  // eyeball, the found line is its back edge (where it meets the eyeball)
+  // and the front edge is its margin, the lid's lowest (upper lid) or
+  // highest (lower lid) visible point, which is what closes in a blink:
+  // per vertex of the line, the vertex of its side, of the visible skin and
+  // within OpeningOptions::margin_radius of the line, whose column (the
+  // nearest line vertex by its fraction of the way from corner to corner)
+  // it is and that lies farthest across towards the other side. The same
+  // corners. Equal to `openings` where the sides have no thickness (the
+  // template's border loops). Gaps and closures are measured on these.
+  std::vector<Opening> margins;
   // Target only (FindTargetOpenings): #V flags of the visible skin, the
   // largest connected piece of faces whose corners' normal rays escape;
   // empty on the template and when the template has no openings.
@@ -78,6 +90,9 @@ struct OpeningOptions {
   // tooth) within this length is inside (the inner mouth, the lip contact,
   // a socket behind an eyeball).
   double ray_length_mm = 60.0;
+  // Front edges (Openings::margins) are searched this fraction of the
+  // template opening's width from the line, along the surface.
+  double margin_radius = 0.2;
   absl::Status Validate() const;
 };
 

@@ -124,6 +124,7 @@ class TorchEngine : public Engine {
       options.keep_pose = target_options.keep_pose;
       options.head.up = target_options.up;
       options.head.front = target_options.front;
+      options.travel.eyes = target_options.lid_travel;
       CorrespondenceSummary summary;
       NFDT_ASSIGN_OR_RETURN(
           Correspondence correspondence,
@@ -461,6 +462,12 @@ std::string Engine::TargetId(const Mesh& neutral,
     h.AddValue(key);
     for (int k = 0; k < 3; ++k) h.AddValue(options.up[k]);
     for (int k = 0; k < 3; ++k) h.AddValue(options.front[k]);
+    key = h.digest();
+  }
+  if (!options.lid_travel) {
+    Hasher h;
+    h.AddValue(key);
+    h.AddValue(options.lid_travel);
     key = h.digest();
   }
   return HashToHex(key);

@@ -69,6 +69,9 @@ struct TargetOptions {
   // found from the mesh (core/geometry/head_region.h, HeadOptions).
   Eigen::RowVector3d up = Eigen::RowVector3d::Zero();
   Eigen::RowVector3d front = Eigen::RowVector3d::Zero();
+  // Scale the lids' travel to the target's eye opening
+  // (OpeningTravelOptions::eyes, core/geometry/opening_travel.h).
+  bool lid_travel = true;
 };
 
 // One frame of a call that may mix targets (Engine::TransferBatch).

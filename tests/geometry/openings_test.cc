@@ -104,6 +104,73 @@ TEST(OpeningsTest, TheTemplateHasAMouthAndTwoEyesWithTheirSides) {
   EXPECT_GT(checked, 10);
 }
 
+// A lid with a thickness: the template's left eye hole given an inner lid
+// surface, a strip from the hole's rim 3 mm back and 1.5 mm away from the
+// eye's middle, so the mesh's border (the line found) is the lids' back
+// edge and the rim is their front edge. The front edges (margins) are found
+// on the rim, and the gap between them is the template's own.
+TEST(OpeningsTest, FrontEdgesOfLidsWithAThicknessAreTheirMargins) {
+  Faces faces;
+  const Rig rig = faces.TemplateRig();
+  ASSERT_OK_AND_ASSIGN(Openings tmpl, FindTemplateOpenings(rig.neutral));
+  const Opening& eye = tmpl.openings[1];
+  ASSERT_EQ(eye.kind, OpeningKind::kLeftEye);
+  EXPECT_EQ(tmpl.margins[1].upper, eye.upper);  // no thickness: the loop
+  std::vector<int> rim = eye.upper;
+  rim.insert(rim.end(), eye.lower.rbegin() + 1, eye.lower.rend() - 1);
+  Mesh target;
+  target.positions = rig.neutral.positions;
+  target.faces = rig.neutral.faces;
+  const int n0 = target.num_vertices();
+  Eigen::RowVector3d c = Eigen::RowVector3d::Zero();
+  for (int v : rim) c += target.positions.row(v);
+  c /= static_cast<double>(rim.size());
+  target.positions.conservativeResize(n0 + static_cast<int>(rim.size()), 3);
+  for (size_t i = 0; i < rim.size(); ++i) {
+    Eigen::RowVector3d out = rig.neutral.positions.row(rim[i]) - c;
+    out[2] = 0;
+    target.positions.row(n0 + static_cast<int>(i)) =
+        rig.neutral.positions.row(rim[i]) + 1.5 * out.normalized() +
+        Eigen::RowVector3d(0, 0, -3);
+  }
+  // The strip's quads turn the rim's border edges the other way round.
+  std::set<std::pair<int, int>> directed;
+  for (int f = 0; f < rig.neutral.num_faces(); ++f)
+    for (int k = 0; k < rig.neutral.faces.arity(f); ++k)
+      directed.insert({rig.neutral.faces.face(f)[k],
+                       rig.neutral.faces.face(f)[(k + 1) %
+                                                 rig.neutral.faces.arity(f)]});
+  for (size_t i = 0; i < rim.size(); ++i) {
+    const size_t j = (i + 1) % rim.size();
+    const int a = rim[i], b = rim[j];
+    const int a2 = n0 + static_cast<int>(i), b2 = n0 + static_cast<int>(j);
+    if (directed.count({a, b}))
+      target.faces.Add({b, a, a2, b2});
+    else
+      target.faces.Add({a, b, b2, a2});
+  }
+  ASSERT_OK(target.Validate());
+  ASSERT_OK_AND_ASSIGN(Openings found,
+                       FindTargetOpenings(tmpl, rig.neutral, target.positions,
+                                          target.faces, {}));
+  ASSERT_TRUE(found.openings[1].found());
+  ASSERT_EQ(found.margins.size(), found.openings.size());
+  const auto share_on_rim = [&](const Opening& o) {
+    int on = 0, all = 0;
+    for (const std::vector<int>* line : {&o.upper, &o.lower})
+      for (size_t i = 1; i + 1 < line->size(); ++i, ++all)
+        on += (*line)[i] < n0;
+    return all > 0 ? static_cast<double>(on) / all : 0.0;
+  };
+  EXPECT_LT(share_on_rim(found.openings[1]), 0.3);  // the back edge
+  EXPECT_GT(share_on_rim(found.margins[1]), 0.8);   // the front edge
+  const double template_gap = OpeningGaps(rig.neutral.positions, eye).mean();
+  EXPECT_GT(OpeningGaps(target.positions, found.openings[1]).mean(),
+            template_gap + 1.5);
+  EXPECT_NEAR(OpeningGaps(target.positions, found.margins[1]).mean(),
+              template_gap, 0.1 * template_gap);
+}
+
 // The template's face on another tessellation, with an inner mouth behind
 // the lips (no border there any more: the skin turns inward) and eyeballs in
 // the eye openings: the mouth is found as a contact line, the eyes as border
@@ -208,12 +275,14 @@ TEST(OpeningsTest, ATargetWithoutOpeningsWarnsAndFallsBack) {
 // an inner mouth, lids over eyeballs), with the template's shapes carried by
 // delta transfer through the correspondence (no network: this checks the
 // registration). Empty when the shared data is absent.
-std::vector<ShapeCheck> IctChecks(const std::vector<std::string>& names) {
+std::vector<ShapeCheck> IctChecks(const std::vector<std::string>& names,
+                                  bool lid_travel = true) {
   const std::optional<Mesh> head =
       ReadSharedMesh("ict-facekit/generic_neutral_mesh.obj");
   if (!head) return {};
-  return RegisteredChecks(Faces().TemplateRig(), *head, names,
-                          CorrespondenceOptions());
+  CorrespondenceOptions options;
+  options.travel.eyes = lid_travel;
+  return RegisteredChecks(Faces().TemplateRig(), *head, names, options);
 }
 
 // jawOpen and mouthFunnel part the head's closed lips by at least 70% of
@@ -234,13 +303,13 @@ TEST(OpeningsTest, TheIctHeadOpensItsLips) {
 }
 
 // Issue 26's bar for the lids: eyeBlink closes at least 80% of each lid's
-// gap with no flipped skin triangle. Not met (disabled, bar kept): delta
-// transfer closes 47% / 47% of the gap between the lines found, which on
-// this head are the lids' back edges against the eyeballs; the kit's own
-// blink closes 56% of it (TheIctKitsOwnShapesOpenTheLipsWithoutFlips), and
-// scaling the lids' travel to the gap (OpeningTravelOptions::eyes) reaches
-// 93% by carrying the upper lid past the lower (core/geometry/README.md).
-TEST(OpeningsTest, DISABLED_TheIctHeadClosesItsLids) {
+// gap with no flipped skin triangle and no lid crossing the other. The gap
+// is measured between the lids' front edges (Openings::margins: on this
+// head the lines found are the lids' back edges against the eyeballs, where
+// the kit's own blink closes only 56%); with the lids' travel scaled to the
+// front edges' gap (OpeningTravelOptions::eyes, 1.15x / 1.12x here).
+// Without it delta transfer closes 78% / 79%.
+TEST(OpeningsTest, TheIctHeadClosesItsLids) {
   const std::vector<ShapeCheck> checks =
       IctChecks({"eyeBlink_L", "eyeBlink_R"});
   if (checks.empty() && !HasFailure()) {
@@ -257,15 +326,17 @@ TEST(OpeningsTest, DISABLED_TheIctHeadClosesItsLids) {
     }
     EXPECT_EQ(closing, 1) << blink.name;
     EXPECT_EQ(blink.flipped_target, 0) << blink.name;
+    EXPECT_TRUE(blink.flags.empty()) << blink.BriefReport();
   }
 }
 
 
 // The kit's own shapes, an artist's on the head they were made for, through
-// the same checks: the lips part and no skin flips. Their lids show what the
-// lid check measures on such a head: the lines found are the lids' back
-// edges against the eyeballs, and the kit's own blink closes 56% of the gap
-// between them (printed), under the 80% bar of DISABLED_TheIctHeadClosesItsLids.
+// the same checks: the lips part, no skin flips and the lids neither stay
+// open nor cross. Their lids show what the lid check measures on such a
+// head: between the lids' front edges the kit's own blink closes 82% / 81%
+// of the gap (printed; 56% between the back edges against the eyeballs,
+// which are the lines found), about the 80% bar of TheIctHeadClosesItsLids.
 TEST(OpeningsTest, TheIctKitsOwnShapesOpenTheLipsWithoutFlips) {
   const std::string dir = ::nfdt::testing::SharedDataDir();
   const std::string kit = dir + "/ict-facekit";
@@ -292,7 +363,7 @@ TEST(OpeningsTest, TheIctKitsOwnShapesOpenTheLipsWithoutFlips) {
     if (s.lips_checked) EXPECT_GE(s.lip_opening_ratio, 0.7) << s.name;
     for (int e = 0; e < 2; ++e) {
       if (!s.lids_checked[e]) continue;
-      EXPECT_GT(s.lid_closure_target[e], 0.4) << s.name;
+      EXPECT_GT(s.lid_closure_target[e], 0.7) << s.name;
       EXPECT_EQ(s.lid_crossing_target_mm[e], 0) << s.name;
     }
   }

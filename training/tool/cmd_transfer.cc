@@ -22,7 +22,7 @@ struct EngineFlags {
   std::string model, target, device = "cpu", units = "auto", up = "auto",
                              front = "auto", method = "nfdt";
   int threads = 0;
-  bool keep_pose = false, map_template = false;
+  bool keep_pose = false, map_template = false, lid_travel = true;
   void Add(FlagSet& flags) {
     flags.String("model", &model, "model file (nfdt train)", true);
     flags.String("target", &target, "target neutral mesh (any topology)", true);
@@ -44,6 +44,10 @@ struct EngineFlags {
                  "nfdt (the model as trained), prior (its identity prior "
                  "alone) or delta (delta transfer through the same "
                  "registration, no model): to compare what the network adds");
+    flags.Bool("lid-travel", &lid_travel,
+               "scale the lids' travel to the target's eye opening (the gap "
+               "between its lids' front edges against the template's); "
+               "--lid-travel=false moves them by the template's millimetres");
     flags.Bool("map-template", &map_template,
                "frames authored against another neutral of the model's "
                "topology: move them onto the model's template (frame - given "
@@ -89,6 +93,7 @@ absl::StatusOr<TargetOptions> ReadTargetFlags(const EngineFlags& f) {
   to.keep_pose = f.keep_pose;
   to.up = *up;
   to.front = *front;
+  to.lid_travel = f.lid_travel;
   return to;
 }
 
