@@ -188,10 +188,10 @@ class Client::Impl {
   }
 
   absl::StatusOr<std::string> RegisterTarget(const Mesh& neutral,
-                                             double target_unit_mm,
+                                             const TargetReading& reading,
                                              std::string* registration) {
-    NFDT_ASSIGN_OR_RETURN(v1::LengthUnit units,
-                          EncodeTargetUnits(target_unit_mm));
+    NFDT_ASSIGN_OR_RETURN(const EncodedReading encoded,
+                          EncodeTargetReading(reading));
     NFDT_ASSIGN_OR_RETURN(std::string draco,
                           EncodeMeshDraco(neutral, DracoOptions{0, 5}));
     std::string id;
@@ -200,7 +200,7 @@ class Client::Impl {
       Prepare(&context, true);
       v1::RegisterTargetRequest request;
       request.set_neutral_draco(draco);
-      request.set_target_units(units);
+      SetReading(encoded, &request);
       v1::RegisterTargetResponse response;
       NFDT_RETURN_IF_ERROR(FromGrpcStatus(
           server.stub->RegisterTarget(&context, request, &response)));
@@ -212,9 +212,9 @@ class Client::Impl {
   }
 
   absl::StatusOr<Rig> TransferRig(const Mesh& target_neutral,
-                                  double target_unit_mm) {
-    NFDT_ASSIGN_OR_RETURN(v1::LengthUnit units,
-                          EncodeTargetUnits(target_unit_mm));
+                                  const TargetReading& reading) {
+    NFDT_ASSIGN_OR_RETURN(const EncodedReading encoded,
+                          EncodeTargetReading(reading));
     NFDT_ASSIGN_OR_RETURN(std::string draco,
                           EncodeMeshDraco(target_neutral, DracoOptions{0, 5}));
     Rig rig;
@@ -225,7 +225,7 @@ class Client::Impl {
       Prepare(&context, true);
       v1::TransferBlendshapesRequest request;
       request.set_neutral_draco(draco);
-      request.set_target_units(units);
+      SetReading(encoded, &request);
       request.set_displacement_encoding(
           options_.int16_displacements ? v1::DISPLACEMENT_ENCODING_INT16
                                        : v1::DISPLACEMENT_ENCODING_FLOAT32);
@@ -265,7 +265,7 @@ class Client::Impl {
   struct Shared {
     const RetargetJob* job;
     std::string neutral_draco;
-    v1::LengthUnit units = v1::LENGTH_UNIT_AUTO;
+    EncodedReading reading;
     std::optional<DracoFrameCodec> codec;
     std::atomic<int64_t> frames_done{0};
     int64_t total = 0;
@@ -301,7 +301,8 @@ absl::StatusOr<RetargetSummary> Client::Impl::Retarget(const RetargetJob& job) {
   Shared shared;
   shared.job = &job;
   shared.total = static_cast<int64_t>(job.indices.size());
-  NFDT_ASSIGN_OR_RETURN(shared.units, EncodeTargetUnits(job.target_unit_mm));
+  NFDT_ASSIGN_OR_RETURN(shared.reading,
+                        EncodeTargetReading(job.target_reading));
   NFDT_ASSIGN_OR_RETURN(
       shared.neutral_draco,
       EncodeMeshDraco(job.target_neutral, DracoOptions{0, 5}));
@@ -406,7 +407,7 @@ absl::Status Client::Impl::RunStream(Shared& shared, Chunk& chunk,
   v1::RetargetRequest start_request;
   v1::StreamStart* start = start_request.mutable_start();
   start->set_neutral_draco(shared.neutral_draco);
-  start->set_target_units(shared.units);
+  SetReading(shared.reading, start);
   start->mutable_options()->set_frame_encoding(
       v1::FRAME_ENCODING_RELATIVE_TO_TEMPLATE);
   start->mutable_options()->set_displacement_encoding(
@@ -564,16 +565,16 @@ absl::StatusOr<ServerInfo> Client::GetInfo(bool include_template_neutral) {
 }
 absl::StatusOr<Health> Client::CheckHealth() { return impl_->CheckHealth(); }
 absl::StatusOr<std::string> Client::RegisterTarget(const Mesh& neutral,
-                                                   double target_unit_mm,
+                                                   const TargetReading& reading,
                                                    std::string* registration) {
-  return impl_->RegisterTarget(neutral, target_unit_mm, registration);
+  return impl_->RegisterTarget(neutral, reading, registration);
 }
 absl::StatusOr<RetargetSummary> Client::Retarget(const RetargetJob& job) {
   return impl_->Retarget(job);
 }
 absl::StatusOr<Rig> Client::TransferRig(const Mesh& target_neutral,
-                                        double target_unit_mm) {
-  return impl_->TransferRig(target_neutral, target_unit_mm);
+                                        const TargetReading& reading) {
+  return impl_->TransferRig(target_neutral, reading);
 }
 
 }  // namespace nfdt::client

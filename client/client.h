@@ -67,11 +67,24 @@ struct ServerInfo {
 
 enum class Health { kServing, kNotServing, kUnknown };
 
+// How the server reads a target neutral of another topology than the
+// template's.
+struct TargetReading {
+  // Millimetres per unit (kCentimetre, ...; 0: the server detects it from
+  // the head's height when the mesh has a neck, else mm, cm or m from its
+  // size). Displacements come back in the same units.
+  double unit_mm = 0;
+  // The target's up axis and the axis its face looks along, each a
+  // coordinate axis (+/-x, y or z) in the target's own coordinates; zero:
+  // the server finds them (up from the neck, else +y; front from the
+  // face's side, else +z). A Blender object is +z up and faces -y.
+  Eigen::RowVector3d up = Eigen::RowVector3d::Zero();
+  Eigen::RowVector3d front = Eigen::RowVector3d::Zero();
+};
+
 struct RetargetJob {
   Mesh target_neutral;  // sent inline (lossless Draco) on each stream
-  // Millimetres per unit of target_neutral (kCentimetre, ...; 0: the server
-  // detects mm, cm or m). Displacements come back in the same units.
-  double target_unit_mm = 0;
+  TargetReading target_reading;
   // Frame indices to retarget, strictly increasing.
   std::vector<int64_t> indices;
   // Template positions (#Vtemplate by 3, millimetres) of a frame; called
@@ -105,17 +118,17 @@ class Client {
   absl::StatusOr<ServerInfo> GetInfo(bool include_template_neutral = false);
   // grpc.health.v1 of every server; kServing only when all serve.
   absl::StatusOr<Health> CheckHealth();
-  // Registers a neutral (units as RetargetJob::target_unit_mm); returns its
-  // target id (idempotent) and, when `registration` is given, how the
-  // server read it (units, alignment, the parts that move).
+  // Registers a neutral read as `reading` says; returns its target id
+  // (idempotent) and, when `registration` is given, how the server read it
+  // (units, alignment, the parts that move).
   absl::StatusOr<std::string> RegisterTarget(
-      const Mesh& neutral, double target_unit_mm = 0,
+      const Mesh& neutral, const TargetReading& reading = {},
       std::string* registration = nullptr);
   absl::StatusOr<RetargetSummary> Retarget(const RetargetJob& job);
   // The model's template rig transferred onto `target_neutral`: a rig with
   // that neutral and one absolute shape per template shape.
   absl::StatusOr<Rig> TransferRig(const Mesh& target_neutral,
-                                  double target_unit_mm = 0);
+                                  const TargetReading& reading = {});
 
   class Impl;
 

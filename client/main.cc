@@ -10,6 +10,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "absl/strings/numbers.h"
@@ -22,6 +23,7 @@
 #include "core/base/flags.h"
 #include "core/base/progress.h"
 #include "core/geometry/correspondence.h"
+#include "core/geometry/head_region.h"
 #include "core/geometry/template_match.h"
 #include "core/io/mesh_io.h"
 
@@ -188,26 +190,45 @@ int HealthCmd(const std::vector<std::string>& args) {
   }
 }
 
-// --target-units: how the target mesh's coordinates are read.
+// --target-units, --target-up, --target-front: how the server reads the
+// target mesh's coordinates.
 struct TargetUnits {
-  std::string name = "auto";
+  std::string name = "auto", up = "auto", front = "auto";
   void Declare(nfdt::FlagSet& flags) {
     flags.String("target-units", &name,
                  "units of the target mesh (another topology than the "
                  "template's): auto (from the head's height when it has a "
                  "neck, else mm, cm or m from its size), mm, cm, dm, in or "
                  "m; the output keeps them");
+    flags.String("target-up", &up,
+                 "the target's up axis (+x, -x, +y, -y, +z, -z; +z for a "
+                 "Blender export that kept Blender's axes) or auto (found "
+                 "from its neck; +y when it has none)");
+    flags.String("target-front", &front,
+                 "the axis the target's face looks along, or auto (found "
+                 "from the face's side; +z when it has no neck)");
   }
-  // Millimetres per unit into `unit_mm`; -1, or kExitUsage (said on stderr)
-  // for a name ParseUnits does not know.
-  int Resolve(double* unit_mm) const {
+  // The reading into `reading`; -1, or kExitUsage (said on stderr) for a
+  // name the parsers do not know.
+  int Resolve(nfdt::client::TargetReading* reading) const {
     absl::StatusOr<double> unit = nfdt::ParseUnits(name);
     if (!unit.ok()) {
       std::cerr << "nfdt-client: --target-units: " << unit.status().message()
                 << "\n";
       return kExitUsage;
     }
-    *unit_mm = *unit;
+    reading->unit_mm = *unit;
+    for (auto [flag, value, out] :
+         {std::tuple{"--target-up", &up, &reading->up},
+          std::tuple{"--target-front", &front, &reading->front}}) {
+      absl::StatusOr<Eigen::RowVector3d> d = nfdt::ParseDirection(*value);
+      if (!d.ok()) {
+        std::cerr << "nfdt-client: " << flag << ": " << d.status().message()
+                  << "\n";
+        return kExitUsage;
+      }
+      *out = *d;
+    }
     return -1;
   }
 };
@@ -222,14 +243,14 @@ int Register(const std::vector<std::string>& args) {
   flags.String("target", &target, "target neutral mesh", true);
   units.Declare(flags);
   if (int rc = ParseFlags(flags, args); rc >= 0) return rc;
-  double unit_mm = 0;
-  if (int rc = units.Resolve(&unit_mm); rc >= 0) return rc;
+  nfdt::client::TargetReading reading;
+  if (int rc = units.Resolve(&reading); rc >= 0) return rc;
   auto neutral = nfdt::ReadMesh(target);
   if (!neutral.ok()) return Fail(neutral.status());
   auto client = common.Connect();
   if (!client.ok()) return Fail(client.status());
   std::string registration;
-  auto id = (*client)->RegisterTarget(*neutral, unit_mm, &registration);
+  auto id = (*client)->RegisterTarget(*neutral, reading, &registration);
   if (!id.ok()) return Fail(id.status());
   std::cout << *id << "\n";
   if (!registration.empty())
@@ -290,8 +311,8 @@ int RetargetCmd(const std::vector<std::string>& args) {
       return kExitUsage;
     }
   }
-  double unit_mm = 0;
-  if (int rc = units.Resolve(&unit_mm); rc >= 0) return rc;
+  nfdt::client::TargetReading reading;
+  if (int rc = units.Resolve(&reading); rc >= 0) return rc;
   auto neutral = nfdt::ReadMesh(target);
   if (!neutral.ok()) return Fail(neutral.status());
   auto frames = nfdt::ReadFrames(frames_input);
@@ -308,7 +329,7 @@ int RetargetCmd(const std::vector<std::string>& args) {
   };
   nfdt::client::RetargetJob job;
   job.target_neutral = *neutral;
-  job.target_unit_mm = unit_mm;
+  job.target_reading = reading;
   int64_t skipped = 0;
   for (int64_t i = first; i <= last; ++i) {
     if (resume && nfdt::FileExists(output_path(i))) {
@@ -422,13 +443,13 @@ int TransferRigCmd(const std::vector<std::string>& args) {
   units.Declare(flags);
   flags.String("out", &out, "output rig (.glb, or a folder)", true);
   if (int rc = ParseFlags(flags, args); rc >= 0) return rc;
-  double unit_mm = 0;
-  if (int rc = units.Resolve(&unit_mm); rc >= 0) return rc;
+  nfdt::client::TargetReading reading;
+  if (int rc = units.Resolve(&reading); rc >= 0) return rc;
   auto neutral = nfdt::ReadMesh(target);
   if (!neutral.ok()) return Fail(neutral.status());
   auto client = common.Connect();
   if (!client.ok()) return Fail(client.status());
-  auto rig = (*client)->TransferRig(*neutral, unit_mm);
+  auto rig = (*client)->TransferRig(*neutral, reading);
   if (!rig.ok()) return Fail(rig.status());
   if (absl::Status s = nfdt::WriteRig(out, *rig); !s.ok()) return Fail(s);
   std::cout << "wrote " << rig->num_shapes() << " shapes to " << out << "\n";

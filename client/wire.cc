@@ -104,4 +104,38 @@ absl::StatusOr<v1::LengthUnit> EncodeTargetUnits(double unit_mm) {
       " mm per unit is not one the service takes (mm, cm, dm, in, m)"));
 }
 
+namespace {
+
+absl::StatusOr<v1::Axis> EncodeAxis(const Eigen::RowVector3d& d,
+                                    const char* what) {
+  if (d.isZero()) return v1::AXIS_AUTO;
+  for (int k = 0; k < 3; ++k) {
+    for (int sign : {1, -1}) {
+      Eigen::RowVector3d axis = Eigen::RowVector3d::Zero();
+      axis[k] = sign;
+      if (d == axis)
+        return static_cast<v1::Axis>(1 + 2 * k + (sign > 0 ? 0 : 1));
+    }
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat("target ", what, ": (", d[0], ", ", d[1], ", ", d[2],
+                   ") is not a coordinate axis (+x, -x, +y, -y, +z, -z)"));
+}
+
+}  // namespace
+
+absl::StatusOr<EncodedReading> EncodeTargetReading(
+    const TargetReading& reading) {
+  EncodedReading out;
+  NFDT_ASSIGN_OR_RETURN(out.units, EncodeTargetUnits(reading.unit_mm));
+  NFDT_ASSIGN_OR_RETURN(out.up, EncodeAxis(reading.up, "up"));
+  NFDT_ASSIGN_OR_RETURN(out.front, EncodeAxis(reading.front, "front"));
+  if (out.up != v1::AXIS_AUTO && out.front != v1::AXIS_AUTO &&
+      (out.up - 1) / 2 == (out.front - 1) / 2) {
+    return absl::InvalidArgumentError(
+        "target front: must not lie along the up axis");
+  }
+  return out;
+}
+
 }  // namespace nfdt::client

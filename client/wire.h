@@ -4,6 +4,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "client/client.h"
 #include "core/geometry/mesh.h"
 #include "grpcpp/support/status.h"
 #include "nfdt/v1/nfdt.pb.h"
@@ -23,6 +24,24 @@ absl::StatusOr<Positions> DecodeDisplacements(const v1::Displacements& d,
 // The LengthUnit for millimetres per target unit (0: AUTO);
 // INVALID_ARGUMENT for a unit the protocol does not name.
 absl::StatusOr<v1::LengthUnit> EncodeTargetUnits(double unit_mm);
+
+// A TargetReading as the protocol's target_units, target_up and
+// target_front fields; INVALID_ARGUMENT for a unit the protocol does not
+// name, a direction that is not a coordinate axis or zero, or a front along
+// the up axis.
+struct EncodedReading {
+  v1::LengthUnit units = v1::LENGTH_UNIT_AUTO;
+  v1::Axis up = v1::AXIS_AUTO;
+  v1::Axis front = v1::AXIS_AUTO;
+};
+absl::StatusOr<EncodedReading> EncodeTargetReading(
+    const TargetReading& reading);
+template <typename Message>
+void SetReading(const EncodedReading& r, Message* m) {
+  m->set_target_units(r.units);
+  m->set_target_up(r.up);
+  m->set_target_front(r.front);
+}
 
 absl::Status FillServerInfo(const v1::GetInfoResponse& response,
                             ServerInfo* info);

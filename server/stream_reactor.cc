@@ -289,14 +289,14 @@ absl::Status RetargetReactor::HandleStart(v1::StreamStart* start) {
   if (by_id) id = std::move(*start->mutable_target_id());
   if (inline_neutral) neutral = std::move(*start->mutable_neutral_draco());
   auto task = [impl = impl_, link = link_, cancelled = cancelled_, by_id,
-               inline_neutral, units = start->target_units(),
+               inline_neutral, reading = ReadingOf(*start),
                id = std::move(id), neutral = std::move(neutral)] {
     absl::StatusOr<Started> started = absl::CancelledError("stream ended");
     if (!cancelled->load()) {
       absl::Status s = Guarded("start message", [&]() -> absl::Status {
         NFDT_ASSIGN_OR_RETURN(
             std::string target,
-            impl->ResolveTarget(by_id ? &id : nullptr, units,
+            impl->ResolveTarget(by_id ? &id : nullptr, reading,
                                 inline_neutral ? &neutral : nullptr));
         NFDT_ASSIGN_OR_RETURN(Mesh mesh, impl->engine_->TargetNeutral(target));
         started = Started{target, mesh.num_vertices()};

@@ -46,7 +46,8 @@ int RetargetServer::Impl::RegisteredTargets() {
 }
 
 absl::StatusOr<std::string> RetargetServer::Impl::ResolveTarget(
-    const std::string* target_id, int units, const std::string* neutral_draco) {
+    const std::string* target_id, const TargetReadingFields& reading,
+    const std::string* neutral_draco) {
   if (target_id != nullptr) {
     if (!engine_->HasTarget(*target_id)) {
       return absl::NotFoundError(absl::StrCat(
@@ -60,7 +61,7 @@ absl::StatusOr<std::string> RetargetServer::Impl::ResolveTarget(
         Mesh neutral,
         DecodeNeutral(*neutral_draco, options_.max_vertices, "neutral_draco"));
     NFDT_ASSIGN_OR_RETURN(TargetOptions target_options,
-                          DecodeTargetUnits(units, "target_units"));
+                          DecodeTargetReading(reading));
     NFDT_ASSIGN_OR_RETURN(Registered registered,
                           Register(neutral, target_options));
     return registered.id;

@@ -100,7 +100,7 @@ grpc::ServerUnaryReactor* RetargetServer::Impl::RegisterTarget(
                                       options_.max_vertices, "neutral_draco"));
       NFDT_ASSIGN_OR_RETURN(
           TargetOptions target_options,
-          DecodeTargetUnits(request->target_units(), "target_units"));
+          DecodeTargetReading(ReadingOf(*request)));
       NFDT_ASSIGN_OR_RETURN(Registered registered,
                             Register(neutral, target_options));
       response->set_target_id(registered.id);
@@ -193,7 +193,7 @@ RetargetServer::Impl::TransferBlendshapes(
                                 v1::TransferBlendshapesRequest::kTargetId
                             ? &request->target_id()
                             : nullptr,
-                        request->target_units(),
+                        ReadingOf(*request),
                         request->target_case() ==
                                 v1::TransferBlendshapesRequest::kNeutralDraco
                             ? &request->neutral_draco()

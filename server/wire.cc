@@ -158,10 +158,37 @@ void FillInfo(const ModelInfo& info, v1::GetInfoResponse* out) {
   out->set_attention(info.attention);
 }
 
-absl::StatusOr<TargetOptions> DecodeTargetUnits(int units,
-                                                const std::string& field) {
+namespace {
+
+// An Axis value as a unit vector (zero for AUTO); INVALID_ARGUMENT naming
+// `field` for a value this build does not know.
+absl::StatusOr<Eigen::RowVector3d> DecodeAxis(int axis,
+                                              const std::string& field) {
+  if (axis < v1::AXIS_AUTO || axis > v1::AXIS_NEGATIVE_Z) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, ": unknown Axis ", axis));
+  }
+  Eigen::RowVector3d out = Eigen::RowVector3d::Zero();
+  if (axis != v1::AXIS_AUTO) {
+    const int k = (axis - 1) / 2;  // x, y, z
+    out[k] = (axis - 1) % 2 == 0 ? 1.0 : -1.0;
+  }
+  return out;
+}
+
+}  // namespace
+
+absl::StatusOr<TargetOptions> DecodeTargetReading(
+    const TargetReadingFields& fields) {
   TargetOptions out;
-  switch (units) {
+  NFDT_ASSIGN_OR_RETURN(out.up, DecodeAxis(fields.up, "target_up"));
+  NFDT_ASSIGN_OR_RETURN(out.front, DecodeAxis(fields.front, "target_front"));
+  if (!out.up.isZero() && out.up.cwiseAbs() == out.front.cwiseAbs()) {
+    return absl::InvalidArgumentError(
+        "target_front: must not lie along target_up");
+  }
+  const std::string field = "target_units";
+  switch (fields.units) {
     case v1::LENGTH_UNIT_AUTO:
       out.unit_mm = 0;
       break;
@@ -182,7 +209,7 @@ absl::StatusOr<TargetOptions> DecodeTargetUnits(int units,
       break;
     default:
       return absl::InvalidArgumentError(
-          absl::StrCat(field, ": unknown LengthUnit ", units));
+          absl::StrCat(field, ": unknown LengthUnit ", fields.units));
   }
   return out;
 }

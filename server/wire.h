@@ -45,10 +45,23 @@ void EncodeDisplacements(const Positions& displacements,
 
 void FillInfo(const ModelInfo& info, v1::GetInfoResponse* out);
 
-// Engine target options from a request's LengthUnit; INVALID_ARGUMENT naming
-// `field` for a value this build does not know.
-absl::StatusOr<TargetOptions> DecodeTargetUnits(int units,
-                                                const std::string& field);
+// How a request says its target neutral is read: its target_units
+// (LengthUnit), target_up and target_front (Axis) fields; 0 is AUTO.
+struct TargetReadingFields {
+  int units = 0;
+  int up = 0;
+  int front = 0;
+};
+template <typename Message>
+TargetReadingFields ReadingOf(const Message& m) {
+  return {m.target_units(), m.target_up(), m.target_front()};
+}
+
+// Engine target options from those fields; INVALID_ARGUMENT naming the field
+// for a value this build does not know, or target_front when it lies along
+// target_up.
+absl::StatusOr<TargetOptions> DecodeTargetReading(
+    const TargetReadingFields& fields);
 
 }  // namespace nfdt::service
 

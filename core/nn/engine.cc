@@ -105,8 +105,18 @@ class TorchEngine : public Engine {
     auto target = std::make_shared<Target>();
     target->neutral = neutral;
     const Mesh& tmpl = model_.template_rig.neutral;
+    // A target of the template's topology is read in the template's frame
+    // and millimetres, unless the options say it is in another (a subject
+    // exported from a Z-up DCC, in centimetres): then it is registered as
+    // any other mesh, so that its units and axes are honoured.
+    const bool template_frame =
+        (target_options.unit_mm == 0 || target_options.unit_mm == 1) &&
+        (target_options.up.isZero() ||
+         target_options.up == Eigen::RowVector3d(0, 1, 0)) &&
+        (target_options.front.isZero() ||
+         target_options.front == Eigen::RowVector3d(0, 0, 1));
     target->same_topology =
-        neutral.num_vertices() == tmpl.num_vertices() &&
+        template_frame && neutral.num_vertices() == tmpl.num_vertices() &&
         TopologyHash(neutral.num_vertices(), neutral.faces) ==
             model_.template_topology;
     Positions placed;  // the target's tokens in the template frame, mm

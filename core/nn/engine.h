@@ -97,7 +97,8 @@ class Engine {
   // target id, the hex content hash of the neutral (and of the units, when
   // given): registering the same mesh again returns the same id at no cost. A
   // target of the template's topology is taken as it is (the template's frame
-  // and millimetres); another topology is aligned (units, pose), and only the
+  // and millimetres) unless `options` give other units or axes; another
+  // topology, or that one so given, is aligned (units, pose), and only the
   // parts the template's face covers move.
   virtual absl::StatusOr<std::string> RegisterTarget(
       const Mesh& neutral, const TargetOptions& options) = 0;

@@ -282,6 +282,50 @@ def test_service(args):
               "artist key removed")
         del artist
 
+        # The same target in Blender's axes (+Z up, the face along -Y): with
+        # the axis settings its keys are nfdt-client's for the same axes, and
+        # turned back they move as the +Y-up keys do (a target of the
+        # template's topology given other axes is registered as any other
+        # mesh, so not to the last bit).
+        z_pos = []
+        for i in range(0, len(s_pos), 3):
+            x, y, z = s_pos[i:i + 3]
+            z_pos += [x, -z, y]
+        z_target = make_object("target_z_up", z_pos, t_faces)
+        select_only(z_target)
+        settings = bpy.context.scene.nfdt
+        settings.target_up, settings.target_front = "POSITIVE_Z", "NEGATIVE_Y"
+        bpy.ops.nfdt.transfer_shape_keys()
+        settings.target_up = settings.target_front = "AUTO"
+        z_obj = os.path.join(tmp, "target_z_up.obj")
+        write_obj(z_obj, z_pos, t_faces)
+        z_rig = os.path.join(tmp, "rig_z_up")
+        subprocess.run([args.client, "transfer-rig", "--server",
+                        server.address, "--target", z_obj, "--target-up", "+z",
+                        "--target-front", "-y", "--out", z_rig], check=True)
+        worst = moved = off = 0.0
+        count = 0
+        for name in names:
+            k = key_positions(z_target, name)
+            ref = read_obj_positions(os.path.join(z_rig, name + ".obj"))
+            worst = max(worst, max_diff(k, ref))
+            y_keys = key_positions(target, name)
+            for i in range(0, len(k), 3):
+                x, y, z = k[i:i + 3]
+                back = (x, z, -y)
+                moved += math.dist(y_keys[i:i + 3], s_pos[i:i + 3])
+                off += math.dist(back, y_keys[i:i + 3])
+                count += 1
+        check(worst < tol, "+Z-up keys differ from nfdt-client's by %g mm "
+              "(tolerance %g)" % (worst, tol))
+        check(off < 0.1 * moved, "+Z-up keys turned back differ from the "
+              "+Y-up keys by %g mm a vertex, which move %g" %
+              (off / count, moved / count))
+        print("axes: max |+Z-up keys - nfdt-client| = %.3g mm; turned back, "
+              "%.3g mm a vertex from the +Y-up keys, which move %.3g" %
+              (worst, off / count, moved / count))
+        select_only(target)
+
         # Template animated by a shape key over 30 frames.
         template = make_object("template", t_pos, t_faces)
         template.shape_key_add(name="Basis", from_mix=False)

@@ -1062,6 +1062,34 @@ TEST_F(EngineTest, AnotherTopologyGoesThroughCorrespondence) {
   EXPECT_EQ(back.num_vertices(), 169);
 }
 
+// The template's own mesh delivered +z up with its face along -y (a Z-up
+// DCC's axes) and those axes given: registered as another mesh would be (not
+// read in the template's frame, which would take the turn for expression),
+// so its displacements are the template's own turned.
+TEST_F(EngineTest, TheTemplatesTopologyInOtherAxesIsRegisteredInThem) {
+  Mesh turned = rig_.neutral;
+  for (int v = 0; v < turned.num_vertices(); ++v) {
+    const Eigen::RowVector3d p = rig_.neutral.positions.row(v);
+    turned.positions.row(v) << p[0], -p[2], p[1];
+  }
+  TargetOptions axes;
+  axes.up = Eigen::RowVector3d(0, 0, 1);
+  axes.front = Eigen::RowVector3d(0, -1, 0);
+  ASSERT_OK_AND_ASSIGN(std::string id, engine_->RegisterTarget(turned, axes));
+  ASSERT_OK_AND_ASSIGN(std::string report, engine_->TargetReport(id));
+  EXPECT_THAT(report, HasSubstr("up +z (given)"));
+  ASSERT_OK_AND_ASSIGN(std::string own, engine_->RegisterTarget(rig_.neutral));
+  const Positions frame = rig_.shapes[0].positions;
+  ASSERT_OK_AND_ASSIGN(auto out, engine_->Transfer(id, {frame}));
+  ASSERT_OK_AND_ASSIGN(auto expected, engine_->Transfer(own, {frame}));
+  Positions back(out[0].rows(), 3);
+  for (int v = 0; v < back.rows(); ++v)
+    back.row(v) << out[0](v, 0), out[0](v, 2), -out[0](v, 1);
+  EXPECT_GT(expected[0].cwiseAbs().maxCoeff(), 3.0);
+  EXPECT_LT((back - expected[0]).rowwise().norm().mean(),
+            0.1 * expected[0].rowwise().norm().mean());
+}
+
 TEST_F(EngineTest, AStudioHeadInCentimetresMovesItsFaceAsTheBareFace) {
   // An untrained network without the delta skip: its output depends on the
   // target's encoding, so the face only comes out the same if the network

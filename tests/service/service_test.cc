@@ -16,6 +16,7 @@
 #include <fstream>
 #include <limits>
 #include <thread>
+#include <tuple>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -772,6 +773,46 @@ TEST_F(ServiceTest, TransfersTheTemplateRig) {
       2);  // usage
   EXPECT_THAT(err, HasSubstr("--target-units"));
 
+  // The same target as Blender keeps it (+z up, the face along -y): read
+  // as the flags say, the shapes come back in its own axes, the same
+  // motion.
+  Mesh blender = world_->target_neutral;
+  for (int v = 0; v < blender.num_vertices(); ++v) {
+    const Eigen::RowVector3d p = world_->target_neutral.positions.row(v);
+    blender.positions.row(v) << p[0], -p[2], p[1];
+  }
+  const std::string blender_path = Dir("rig") + "/target_blender.obj";
+  ASSERT_OK(WriteMesh(blender_path, blender));
+  const std::string blender_dir = Dir("rig") + "/target_rig_blender";
+  ASSERT_EQ(Client({"transfer-rig", "--server", server.address(), "--target",
+                    blender_path, "--target-up", "+z", "--target-front", "-y",
+                    "--out", blender_dir}),
+            0);
+  ASSERT_OK_AND_ASSIGN(Rig rig_blender, ReadRig(blender_dir));
+  ASSERT_EQ(rig_blender.num_shapes(), rig.num_shapes());
+  for (int k = 0; k < rig.num_shapes(); ++k) {
+    Positions back(rig_blender.shapes[k].positions.rows(), 3);
+    for (int v = 0; v < back.rows(); ++v) {
+      const Eigen::RowVector3d p = rig_blender.shapes[k].positions.row(v);
+      back.row(v) << p[0], p[2], -p[1];
+    }
+    EXPECT_LT(MaxDiff(back, rig.shapes[k].positions), 1e-3)
+        << rig.shapes[k].name;
+  }
+  // Without the flags the server reads it +y up (a face without a neck)
+  // and finds no face where it looks: an error that says so.
+  EXPECT_EQ(Client({"transfer-rig", "--server", server.address(), "--target",
+                    blender_path, "--out", Dir("rig") + "/never"},
+                   nullptr, &err),
+            1);
+  EXPECT_THAT(err, HasSubstr("facing +z with +y up"));
+  EXPECT_EQ(Client({"transfer-rig", "--server", server.address(), "--target",
+                    blender_path, "--target-up", "+z", "--target-front", "-z",
+                    "--out", Dir("rig") + "/never"},
+                   nullptr, &err),
+            1);
+  EXPECT_THAT(err, HasSubstr("must not lie along the up axis"));
+
   // An unknown LengthUnit on the wire is the caller's error, named.
   auto stub = v1::Retargeting::NewStub(grpc::CreateChannel(
       server.address(), grpc::InsecureChannelCredentials()));
@@ -784,6 +825,18 @@ TEST_F(ServiceTest, TransfersTheTemplateRig) {
   grpc::Status status = stub->RegisterTarget(&context, request, &response);
   EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT);
   EXPECT_THAT(status.error_message(), HasSubstr("target_units"));
+  // So is an unknown Axis, and a front along the up axis.
+  for (const auto& [up, front, field] :
+       {std::tuple{99, 0, "target_up"}, std::tuple{0, -1, "target_front"},
+        std::tuple{5, 6, "must not lie along target_up"}}) {
+    grpc::ClientContext axis_context;
+    request.set_target_units(v1::LENGTH_UNIT_AUTO);
+    request.set_target_up(static_cast<v1::Axis>(up));
+    request.set_target_front(static_cast<v1::Axis>(front));
+    status = stub->RegisterTarget(&axis_context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT) << field;
+    EXPECT_THAT(status.error_message(), HasSubstr(field));
+  }
 }
 
 // A lossless frame of `t` whose Draco header claims 2^31-1 points (the

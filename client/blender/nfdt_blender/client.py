@@ -168,9 +168,11 @@ class Client:
                 include_template_neutral=include_template_neutral))
         return Info(response)
 
-    def register_target(self, positions, triangles):
+    def register_target(self, positions, triangles, up="AUTO", front="AUTO"):
         """Registers a target neutral (positions in millimetres: the add-on
-        converts with its "mm per unit"); returns (target_id, vertices)."""
+        converts with its "mm per unit"); `up` and `front` name its up axis
+        and the axis its face looks along ("AUTO", "POSITIVE_Z", ...: the
+        nfdt.v1 Axis names without AXIS_); returns (target_id, vertices)."""
         try:
             buffer = draco.encode_mesh(positions, triangles)
         except draco.DracoError as e:
@@ -179,7 +181,9 @@ class Client:
         response = self._call(self._stub.RegisterTarget,
                               pb.RegisterTargetRequest(
                                   neutral_draco=buffer,
-                                  target_units=pb.LENGTH_UNIT_MILLIMETRE))
+                                  target_units=pb.LENGTH_UNIT_MILLIMETRE,
+                                  target_up=pb.Axis.Value("AXIS_" + up),
+                                  target_front=pb.Axis.Value("AXIS_" + front)))
         return response.target_id, response.vertices
 
     def transfer_blendshapes(self, target_id, shapes=None, progress=None,

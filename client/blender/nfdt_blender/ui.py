@@ -57,6 +57,13 @@ def _is_mesh(self, obj):
     return obj.type == "MESH"
 
 
+# The nfdt.v1 Axis names (without AXIS_) the target axis settings offer.
+_AXES = [("AUTO", "Auto", "Found from the mesh"),
+         ("POSITIVE_X", "+X", ""), ("NEGATIVE_X", "-X", ""),
+         ("POSITIVE_Y", "+Y", ""), ("NEGATIVE_Y", "-Y", "Blender's front"),
+         ("POSITIVE_Z", "+Z", "Blender's up"), ("NEGATIVE_Z", "-Z", "")]
+
+
 class NfdtSceneSettings(bpy.types.PropertyGroup):
     target: PointerProperty(
         type=bpy.types.Object, poll=_is_mesh, name="Target",
@@ -72,6 +79,14 @@ class NfdtSceneSettings(bpy.types.PropertyGroup):
                 "A PC2 point cache played by a Mesh Cache modifier")])
     cache_path: StringProperty(
         name="Cache", subtype="FILE_PATH", default="//nfdt_retarget.pc2")
+    target_up: EnumProperty(
+        name="Up axis", default="AUTO", items=_AXES,
+        description="The target's up axis in its local coordinates (Auto: "
+                    "found from its neck; +Y when it has none)")
+    target_front: EnumProperty(
+        name="Face axis", default="AUTO", items=_AXES,
+        description="The axis the target's face looks along (Auto: found "
+                    "from the face's side; +Z when it has no neck)")
     mm_per_unit: FloatProperty(
         name="mm per unit", default=1.0, min=1e-6,
         description="Millimetres per Blender unit of the meshes' local "
@@ -204,7 +219,9 @@ class NFDT_OT_transfer_shape_keys(bpy.types.Operator):
         wm.progress_begin(0, 1)
         try:
             with make_client(context) as c:
-                target_id, _ = c.register_target(neutral, triangles)
+                target_id, _ = c.register_target(
+                    neutral, triangles, context.scene.nfdt.target_up,
+                    context.scene.nfdt.target_front)
                 shapes = c.transfer_blendshapes(
                     target_id,
                     progress=lambda done, total: wm.progress_update(
@@ -256,7 +273,8 @@ class RetargetJob:
         try:
             self.info = self.client.info()
             target_id, _ = self.client.register_target(
-                self.neutral, mesh_triangles(target.data))
+                self.neutral, mesh_triangles(target.data), settings.target_up,
+                settings.target_front)
             self.session = self.client.retarget_session(
                 target_id, label="blender %s -> %s" % (template.name,
                                                        target.name),
@@ -515,6 +533,9 @@ class NFDT_PT_panel(bpy.types.Panel):
         if settings.output == "CACHE":
             col.prop(settings, "cache_path")
         col.prop(settings, "mm_per_unit")
+        row = col.row(align=True)
+        row.prop(settings, "target_up")
+        row.prop(settings, "target_front")
         col.operator(NFDT_OT_retarget.bl_idname)
 
 
