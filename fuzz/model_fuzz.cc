@@ -48,10 +48,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     NFDT_FUZZ_CHECK(count == w.values.size());
   }
   if (model->config.identity_prior > 0) {
-    NFDT_FUZZ_CHECK(model->prior
-                        .Validate(neutral.num_vertices(),
-                                  model->config.identity_prior)
-                        .ok());
+    NFDT_FUZZ_CHECK(
+        model->prior
+            .Validate(neutral.num_vertices(), model->config.identity_prior)
+            .ok());
   }
   const std::string written = nfdt::nn::SerializeModelFile(*model);
   absl::StatusOr<nfdt::nn::ModelFile> back =

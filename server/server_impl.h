@@ -83,9 +83,9 @@ class RetargetServer::Impl final : public v1::Retargeting::CallbackService {
   // The target named by a oneof (id or inline neutral), registered; the
   // registration runs on the calling thread (callers run it on an
   // executor). Errors: NOT_FOUND, INVALID_ARGUMENT, RESOURCE_EXHAUSTED.
-  absl::StatusOr<std::string> ResolveTarget(
-      const std::string* target_id, const TargetReadingFields& reading,
-      const std::string* neutral_draco);
+  absl::StatusOr<std::string> ResolveTarget(const std::string* target_id,
+                                            const TargetReadingFields& reading,
+                                            const std::string* neutral_draco);
   struct Registered {
     std::string id;
     bool already_registered = false;

@@ -289,8 +289,8 @@ absl::Status RetargetReactor::HandleStart(v1::StreamStart* start) {
   if (by_id) id = std::move(*start->mutable_target_id());
   if (inline_neutral) neutral = std::move(*start->mutable_neutral_draco());
   auto task = [impl = impl_, link = link_, cancelled = cancelled_, by_id,
-               inline_neutral, reading = ReadingOf(*start),
-               id = std::move(id), neutral = std::move(neutral)] {
+               inline_neutral, reading = ReadingOf(*start), id = std::move(id),
+               neutral = std::move(neutral)] {
     absl::StatusOr<Started> started = absl::CancelledError("stream ended");
     if (!cancelled->load()) {
       absl::Status s = Guarded("start message", [&]() -> absl::Status {

@@ -98,9 +98,8 @@ grpc::ServerUnaryReactor* RetargetServer::Impl::RegisterTarget(
       NFDT_ASSIGN_OR_RETURN(
           Mesh neutral, DecodeNeutral(request->neutral_draco(),
                                       options_.max_vertices, "neutral_draco"));
-      NFDT_ASSIGN_OR_RETURN(
-          TargetOptions target_options,
-          DecodeTargetReading(ReadingOf(*request)));
+      NFDT_ASSIGN_OR_RETURN(TargetOptions target_options,
+                            DecodeTargetReading(ReadingOf(*request)));
       NFDT_ASSIGN_OR_RETURN(Registered registered,
                             Register(neutral, target_options));
       response->set_target_id(registered.id);

@@ -74,9 +74,9 @@ absl::Status Mesh::Validate() const {
     // before a face's corners are read (a decreasing offset could point
     // past them while the last one still matches).
     if (faces.offsets[f + 1] > faces.num_corners()) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "face ", f, " ends at corner ", faces.offsets[f + 1],
-          " but there are ", faces.num_corners(), " corners"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("face ", f, " ends at corner ", faces.offsets[f + 1],
+                       " but there are ", faces.num_corners(), " corners"));
     }
     if (faces.arity(f) < 3) {
       return absl::InvalidArgumentError(absl::StrCat(

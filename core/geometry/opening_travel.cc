@@ -55,7 +55,8 @@ std::vector<double> DistanceFromLines(const Positions& p,
   nearest->assign(n, -1);
   using Item = std::pair<double, int>;
   std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
-  for (const std::vector<int>* line : {&o.upper, &o.lower, &m.upper, &m.lower}) {
+  for (const std::vector<int>* line :
+       {&o.upper, &o.lower, &m.upper, &m.lower}) {
     for (int v : *line) {
       if (dist[v] == 0) continue;
       dist[v] = 0;
@@ -115,12 +116,12 @@ absl::StatusOr<OpeningTravel> ComputeOpeningTravel(
     if (t.kind == OpeningKind::kMouth || !t.found() || !o.found()) continue;
     // Gaps between the front edges (the lids' margins), where a blink
     // closes.
-    const Opening& tm = k < template_openings.margins.size()
-                            ? template_openings.margins[k]
-                            : t;
+    const Opening& tm =
+        k < template_openings.margins.size() ? template_openings.margins[k] : t;
     const Opening& om =
         k < target_openings.margins.size() ? target_openings.margins[k] : o;
-    for (const std::vector<int>* line : {&o.upper, &o.lower, &om.upper, &om.lower})
+    for (const std::vector<int>* line :
+         {&o.upper, &o.lower, &om.upper, &om.lower})
       for (int v : *line)
         if (v < 0 || v >= n)
           return absl::InvalidArgumentError(

@@ -435,12 +435,12 @@ absl::StatusOr<Openings> FindTargetOpenings(const Openings& template_openings,
     if (used(faces.face(f)[0])) used_faces.Add(faces.face(f), faces.arity(f));
   std::vector<double> dist;
   std::vector<int> source;
-  out.side = SideLabels(aligned, used_faces, out.openings, radius, &dist,
-                        &source);
+  out.side =
+      SideLabels(aligned, used_faces, out.openings, radius, &dist, &source);
   for (size_t k = 0; k < out.openings.size(); ++k) {
-    out.margins.push_back(FrontEdges(aligned, out.openings[k],
-                                     static_cast<int>(k), out.side, dist,
-                                     source, options.margin_radius * widths[k]));
+    out.margins.push_back(
+        FrontEdges(aligned, out.openings[k], static_cast<int>(k), out.side,
+                   dist, source, options.margin_radius * widths[k]));
   }
   return out;
 }

@@ -351,10 +351,10 @@ absl::StatusOr<ModelFile> ParseModelFile(const std::string& bytes,
       uint64_t shape_bytes = 0;
       if (!ArrayBytes(e.dims, kind == kFloat64 ? 8 : 4, &shape_bytes) ||
           shape_bytes != data_bytes)
-        return absl::DataLossError(absl::StrCat(
-            source, ": entry '", name, "' has ", data_bytes,
-            " bytes, which its shape (", absl::StrJoin(e.dims, " by "),
-            ") does not hold"));
+        return absl::DataLossError(
+            absl::StrCat(source, ": entry '", name, "' has ", data_bytes,
+                         " bytes, which its shape (",
+                         absl::StrJoin(e.dims, " by "), ") does not hold"));
     }
     if (entries.count(name))
       return absl::DataLossError(

@@ -137,9 +137,9 @@ TEST(OpeningsTest, FrontEdgesOfLidsWithAThicknessAreTheirMargins) {
   std::set<std::pair<int, int>> directed;
   for (int f = 0; f < rig.neutral.num_faces(); ++f)
     for (int k = 0; k < rig.neutral.faces.arity(f); ++k)
-      directed.insert({rig.neutral.faces.face(f)[k],
-                       rig.neutral.faces.face(f)[(k + 1) %
-                                                 rig.neutral.faces.arity(f)]});
+      directed.insert(
+          {rig.neutral.faces.face(f)[k],
+           rig.neutral.faces.face(f)[(k + 1) % rig.neutral.faces.arity(f)]});
   for (size_t i = 0; i < rim.size(); ++i) {
     const size_t j = (i + 1) % rim.size();
     const int a = rim[i], b = rim[j];
@@ -330,7 +330,6 @@ TEST(OpeningsTest, TheIctHeadClosesItsLids) {
   }
 }
 
-
 // The kit's own shapes, an artist's on the head they were made for, through
 // the same checks: the lips part, no skin flips and the lids neither stay
 // open nor cross. Their lids show what the lid check measures on such a
@@ -340,8 +339,7 @@ TEST(OpeningsTest, TheIctHeadClosesItsLids) {
 TEST(OpeningsTest, TheIctKitsOwnShapesOpenTheLipsWithoutFlips) {
   const std::string dir = ::nfdt::testing::SharedDataDir();
   const std::string kit = dir + "/ict-facekit";
-  if (dir.empty() ||
-      !std::ifstream(kit + "/generic_neutral_mesh.obj").good()) {
+  if (dir.empty() || !std::ifstream(kit + "/generic_neutral_mesh.obj").good()) {
     GTEST_SKIP() << "no ICT FaceKit head under ../shared/data";
   }
   Faces faces;
@@ -398,14 +396,13 @@ TEST(OpeningsTest, LidTravelScalesABlinkToAWiderEye) {
     CorrespondenceOptions options;
     options.travel.eyes = scaled;
     CorrespondenceSummary summary;
-    absl::StatusOr<Correspondence> corr = ComputeCorrespondence(
-        rig.neutral, target.neutral, options, &summary);
+    absl::StatusOr<Correspondence> corr =
+        ComputeCorrespondence(rig.neutral, target.neutral, options, &summary);
     EXPECT_OK(corr.status());
     if (!corr.ok()) return 0;
     *report = summary.travel;
-    absl::StatusOr<std::vector<Positions>> moved =
-        DeltaTransfer(*corr, rig.neutral.positions, frames,
-                      target.neutral.positions);
+    absl::StatusOr<std::vector<Positions>> moved = DeltaTransfer(
+        *corr, rig.neutral.positions, frames, target.neutral.positions);
     EXPECT_OK(moved.status());
     if (!moved.ok()) return 0;
     Rig out = target;

@@ -82,8 +82,7 @@ TEST(LocateHeadTest, FindsTheHeadOfABodyTurnedAnyWayInAnyUnit) {
       EXPECT_NEAR(head.neck * unit, 1450, 30) << where;
       EXPECT_NEAR(head.head_height * unit, 270, 30) << where;
       // The region: the head and neck, not the shoulders' width of torso.
-      for (int v : head.vertices)
-        ASSERT_GT(mm.positions(v, 1), 1360) << where;
+      for (int v : head.vertices) ASSERT_GT(mm.positions(v, 1), 1360) << where;
       ASSERT_EQ(head.fade.size(), head.vertices.size());
     }
   }
@@ -129,8 +128,7 @@ HeadRegion LocateTurned(const Mesh& mesh, const Eigen::Matrix3d& turn,
   Mesh turned = mesh;
   turned.positions = mesh.positions * turn.transpose();
   HeadSummary summary;
-  absl::StatusOr<HeadRegion> head =
-      LocateHead(turned, HeadOptions(), &summary);
+  absl::StatusOr<HeadRegion> head = LocateHead(turned, HeadOptions(), &summary);
   EXPECT_OK(head.status());
   if (!head.ok()) return HeadRegion();
   *report = summary.BriefReport();

@@ -289,20 +289,21 @@ TEST(ModelFileTest, RefusesSizesTheBytesDoNotHold) {
               StatusIs(absl::StatusCode::kDataLoss, HasSubstr("truncated")));
   // 2^60 by 2 float64 UVs in 0 bytes: the element count wrapped to 0 bytes
   // and 2^61 doubles were allocated (bad_alloc).
-  EXPECT_THAT(ParseModelFile(WithFraming(payload + Float64Entry(
-                                             "template/uvs",
-                                             {int64_t{1} << 60, 2}, "")),
-                             "uvs"),
-              StatusIs(absl::StatusCode::kDataLoss, HasSubstr("does not hold")));
+  EXPECT_THAT(
+      ParseModelFile(
+          WithFraming(payload +
+                      Float64Entry("template/uvs", {int64_t{1} << 60, 2}, "")),
+          "uvs"),
+      StatusIs(absl::StatusCode::kDataLoss, HasSubstr("does not hold")));
   // A rank of 2^32 - 1: 32 GB of dims were sized before the entry (rank
   // at most 8) was refused.
   std::string ranked(1, '\4');
   const uint32_t name_length = 1, rank = ~uint32_t{0};
   ranked.append(reinterpret_cast<const char*>(&name_length), 4) += "x";
   ranked.append(reinterpret_cast<const char*>(&rank), 4);
-  EXPECT_THAT(ParseModelFile(WithFraming(ranked + std::string(64, '\0')),
-                             "rank"),
-              StatusIs(absl::StatusCode::kDataLoss, HasSubstr("malformed")));
+  EXPECT_THAT(
+      ParseModelFile(WithFraming(ranked + std::string(64, '\0')), "rank"),
+      StatusIs(absl::StatusCode::kDataLoss, HasSubstr("malformed")));
   // An entry twice: the second silently replaced the first.
   const std::string neutral = Float64Entry(
       "template/neutral", {rig.neutral.num_vertices(), 3},
