@@ -116,10 +116,8 @@ absl::StatusOr<OpeningTravel> ComputeOpeningTravel(
     if (t.kind == OpeningKind::kMouth || !t.found() || !o.found()) continue;
     // Gaps between the front edges (the lids' margins), where a blink
     // closes.
-    const Opening& tm =
-        k < template_openings.margins.size() ? template_openings.margins[k] : t;
-    const Opening& om =
-        k < target_openings.margins.size() ? target_openings.margins[k] : o;
+    const Opening& tm = template_openings.FrontEdge(k);
+    const Opening& om = target_openings.FrontEdge(k);
     for (const std::vector<int>* line :
          {&o.upper, &o.lower, &om.upper, &om.lower})
       for (int v : *line)

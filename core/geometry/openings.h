@@ -68,6 +68,11 @@ struct Openings {
   // corners. Equal to `openings` where the sides have no thickness (the
   // template's border loops). Gaps and closures are measured on these.
   std::vector<Opening> margins;
+  // Opening k's front edges: margins[k], or openings[k] where margins were
+  // not found (an Openings built by hand).
+  const Opening& FrontEdge(size_t k) const {
+    return k < margins.size() ? margins[k] : openings[k];
+  }
   // Target only (FindTargetOpenings): #V flags of the visible skin, the
   // largest connected piece of faces whose corners' normal rays escape;
   // empty on the template and when the template has no openings.

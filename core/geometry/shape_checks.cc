@@ -152,12 +152,6 @@ double LargestStretch(const Positions& neutral, const Positions& shape,
 
 int EyeIndex(OpeningKind kind) { return kind == OpeningKind::kLeftEye ? 0 : 1; }
 
-// Opening k's front edges (Openings::margins), where gaps are measured.
-const Opening& FrontEdge(const Openings& openings, size_t k) {
-  return k < openings.margins.size() ? openings.margins[k]
-                                     : openings.openings[k];
-}
-
 }  // namespace
 
 absl::StatusOr<ShapeCheckSummary> CheckShapes(
@@ -193,8 +187,8 @@ absl::StatusOr<ShapeCheckSummary> CheckShapes(
     ShapeCheck check;
     check.name = shape.name;
     for (size_t o = 0; o < to.openings.size(); ++o) {
-      const Opening& topen = FrontEdge(to, o);
-      const Opening& gopen = FrontEdge(go, o);
+      const Opening& topen = to.FrontEdge(o);
+      const Opening& gopen = go.FrontEdge(o);
       const int slot = topen.kind == OpeningKind::kMouth     ? 0
                        : topen.kind == OpeningKind::kLeftEye ? 1
                                                              : 2;
