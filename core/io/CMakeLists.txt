@@ -19,6 +19,7 @@ set(NFDT_IO_SOURCES
   draco_codec.cc
   gltf_io.cc
   openmesh_io.cc
+  openmesh_checks.cc
   tiny_gltf_impl.cc
 )
 

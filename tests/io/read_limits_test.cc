@@ -7,6 +7,7 @@
 
 #include <cstring>
 #include <fstream>
+#include <limits>
 
 #include "absl/strings/str_cat.h"
 #include "core/base/files.h"
@@ -154,6 +155,114 @@ TEST(ReadLimitsTest, PlyAndOffHeadersAreCheckedBeforeOpenMeshReads) {
   const std::string good = dir + "/good.off";
   WriteBytes(good, "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
   EXPECT_OK(ReadMesh(good).status());
+}
+
+// OpenMesh reads an OFF body word by word into unsigned ints and goes on
+// after a failed read: a negative face size ("-11") or a face short of its
+// indices made it push corners until memory ran out (the fuzzer's
+// off_face_section_* inputs). The body is walked its way first.
+TEST(ReadLimitsTest, OffBodiesAreWalkedAsOpenMeshReadsThem) {
+  const std::string dir = TempDir("off_body");
+  const std::string off = dir + "/body.off";
+  const std::string vertices = "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n";
+  const auto invalid = [&](const std::string& text) {
+    WriteBytes(off, text);
+    return ReadMesh(off);
+  };
+  const auto kInvalid = absl::StatusCode::kInvalidArgument;
+  EXPECT_THAT(invalid(vertices + "3 0 1 2\n-11 1 3 2\n"),
+              StatusIs(kInvalid, HasSubstr(off + ":8: face 1: size '-11'")));
+  EXPECT_THAT(invalid(vertices + "3 0 1 2\n3 1 -1 2\n"),
+              StatusIs(kInvalid, HasSubstr("face 1: index '-1'")));
+  EXPECT_THAT(invalid(vertices + "3 0 1 2\n3 1 4 2\n"),
+              StatusIs(kInvalid, HasSubstr("below 4")));
+  EXPECT_THAT(invalid(vertices + "3 0 1 2\n4 1 3\n"),
+              StatusIs(kInvalid, HasSubstr("ends inside face 1 of the 2")));
+  EXPECT_THAT(invalid("OFF\n4 1 0\n0.00 0 0\n1.00 0 0\n0.00 1 0\n"),
+              StatusIs(kInvalid, HasSubstr("ends inside vertex 3")));
+  // Words a stream cannot read as a float stop OpenMesh mid-body.
+  for (const std::string word : {"nan", "inf", "0x1p3", "1e", "1e39", "--1"}) {
+    EXPECT_THAT(invalid("OFF\n4 2 0\n0 0 0\n1 0 " + word +
+                        "\n0 1 0\n1 1 0\n3 0 1 2\n3 1 3 2\n"),
+                StatusIs(kInvalid, HasSubstr(":4: vertex 1: '" + word)))
+        << word;
+  }
+  // The words may run over lines as OpenMesh reads them; the rest of a
+  // vertex's line (a colour) is skipped, and nothing after the last face is
+  // read.
+  WriteBytes(off,
+             "COFF\n4 2 0\n0 0 0 255 0 0\n1 0 0 0 255 0\n0 1 0 0 0 255\n"
+             "1 1 0 9 9 9\n3 0 1 2 1 2 3\n3\n1 3 2\n# end\n");
+  absl::StatusOr<Mesh> mesh = ReadMesh(off);
+  ASSERT_OK(mesh.status());
+  EXPECT_EQ(mesh->num_faces(), 2);
+  EXPECT_EQ(mesh->faces.corners, (std::vector<int32_t>{0, 1, 2, 1, 3, 2}));
+}
+
+// The same walk for PLY bodies, text and binary: a list count OpenMesh
+// would read as 2^32 - 1 or 2^31 (pushing corners until memory ran out, the
+// fuzzer's ply_face_list_unreadable_oom input), values it cannot read, and
+// layouts it misreads are refused naming the element and where.
+TEST(ReadLimitsTest, PlyBodiesAreWalkedAsOpenMeshReadsThem) {
+  const std::string dir = TempDir("ply_body");
+  const std::string ply = dir + "/body.ply";
+  const auto read = [&](const std::string& text) {
+    WriteBytes(ply, text);
+    return ReadMesh(ply);
+  };
+  const auto kInvalid = absl::StatusCode::kInvalidArgument;
+  const std::string ascii =
+      "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\n"
+      "property float y\nproperty float z\nelement face 2\n"
+      "property list uchar int vertex_indices\nend_header\n"
+      "0 0 0\n1 0 0\n0 1 0\n1 1 0\n";
+  ASSERT_OK(read(ascii + "3 0 1 2\n3 1 3 2\n").status());
+  EXPECT_THAT(read(ascii + "3 0 1 2\n-1 1 3 2\n"),
+              StatusIs(kInvalid, HasSubstr("PLY face 1 (line 15): corner "
+                                           "count -1 is not from 3")));
+  EXPECT_THAT(read(ascii + "3 0 1 2\n3 1 4 2\n"),
+              StatusIs(kInvalid, HasSubstr("index 4 is not a vertex number "
+                                           "below 4")));
+  EXPECT_THAT(read(ascii + "3 0 1 2\n3 1 3\n"),
+              StatusIs(kInvalid, HasSubstr("ends inside its vertex_indices")));
+  EXPECT_THAT(read(ascii + "3 0 1 2\n3 1 \xdf 2\n"),
+              StatusIs(kInvalid, HasSubstr("is not a int OpenMesh reads")));
+  // Binary: little-endian floats, an int count of 2^31 - 1.
+  std::string vertices =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 3\n"
+      "property float x\nproperty float y\nproperty float z\n"
+      "element face 1\nproperty list int int vertex_indices\nend_header\n";
+  vertices.append(36, '\0');
+  const auto with_face = [&](std::initializer_list<int32_t> ints) {
+    std::string bytes = vertices;
+    for (int32_t v : ints) bytes.append(reinterpret_cast<const char*>(&v), 4);
+    return bytes;
+  };
+  const std::string good = with_face({3, 0, 1, 2});
+  EXPECT_OK(read(good).status());
+  EXPECT_THAT(read(with_face({std::numeric_limits<int32_t>::max(), 0, 1, 2})),
+              StatusIs(kInvalid, HasSubstr("corner count 2147483647")));
+  // A comment right before end_header moves OpenMesh's binary body by a
+  // byte; integer coordinates are read as no bytes; lists elsewhere as one
+  // value.
+  std::string shifted = good;
+  shifted.replace(shifted.find("end_header"), 0, "comment shifted\n");
+  EXPECT_THAT(read(shifted), StatusIs(kInvalid, HasSubstr("end_header")));
+  std::string int_x = good;
+  int_x.replace(int_x.find("float x"), 7, "int x");
+  EXPECT_THAT(read(int_x),
+              StatusIs(kInvalid, HasSubstr("x: must be float or double")));
+  std::string vertex_list = ascii;
+  vertex_list.replace(vertex_list.find("property float z\n") + 17, 0,
+                      "property list uchar float weights\n");
+  EXPECT_THAT(read(vertex_list + "3 0 1 2\n3 1 3 2\n"),
+              StatusIs(kInvalid, HasSubstr("weights: list properties")));
+  // obj_info words are keywords to OpenMesh.
+  std::string info = ascii;
+  info.replace(info.find("element vertex"), 0,
+               "obj_info element face 999999999\n");
+  EXPECT_THAT(read(info + "3 0 1 2\n3 1 3 2\n"),
+              StatusIs(kInvalid, HasSubstr("obj_info line holding a PLY")));
 }
 
 TEST(ReadLimitsTest, ObjCountsStopTheParse) {
