@@ -10,6 +10,9 @@ build_packages=(
   # toolchain
   build-essential cmake ninja-build pkg-config ccache git ca-certificates
   clang-format
+  # libFuzzer targets (fuzz/, scripts/sanitize.sh fuzz): clang 14 and its
+  # runtime libraries (libclang_rt.fuzzer)
+  clang libclang-rt-14-dev
   # libraries (see ../ARCHITECTURE layers)
   libtorch-dev
   # the system BLAS (libblas.so.3) LibTorch's CPU matrix products run on: with

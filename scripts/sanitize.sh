@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# scripts/sanitize.sh [address] [thread]: the tests again under sanitizers,
-# each in its own build folder (both when no argument is given). Called by
-# scripts/test.sh after the suite; safe to run repeatedly.
+# scripts/sanitize.sh [address] [thread] [fuzz]: the tests again under
+# sanitizers, each in its own build folder (all three when no argument is
+# given). Called by scripts/test.sh after the suite; safe to run repeatedly.
 #
 #   address: AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/:
 #     the tests of base, geometry, io, synth, datagen, render, nn, trainer and
@@ -10,6 +10,11 @@
 #     allocation over 1 GiB allowed (as bench/fuzz/run_fuzzers.sh fuzzes).
 #   thread: ThreadSanitizer in build-tsan/: the service tests (several
 #     streams at once, drain, failover, metrics, on loopback).
+#   fuzz: each libFuzzer target of fuzz/ for NFDT_FUZZ_SECONDS (default 10)
+#     from its seed corpus and regressions, built with clang, ASan + UBSan
+#     at -O1 -g1 in build-fuzz/ (bench/fuzz/run_fuzzers.sh); any crash,
+#     out-of-memory or timeout input fails the run. A cold build of the six
+#     targets took 113 s on the 2-core build machine (2026-12-22).
 #
 # Left out, for CI's time and because they measure rather than check:
 #   DefaultModelTest.*, Bands/TinyFitTest.* (nn): the committed model's
@@ -112,11 +117,16 @@ thread() {
     run_tests "$dir" -L '^service$' -E '^LargeTargetTest\.'
 }
 
+fuzz() {
+  NFDT_FUZZ_OPT="-O1 -g1" bench/fuzz/run_fuzzers.sh \
+    "${NFDT_FUZZ_SECONDS:-10}" "${NFDT_FUZZ_BUILD_DIR:-build-fuzz}"
+}
+
 modes=("$@")
-[[ ${#modes[@]} -eq 0 ]] && modes=(address thread)
+[[ ${#modes[@]} -eq 0 ]] && modes=(address thread fuzz)
 for mode in "${modes[@]}"; do
   case "$mode" in
-    address | thread) "$mode" ;;
-    *) echo "usage: scripts/sanitize.sh [address] [thread]" >&2; exit 2 ;;
+    address | thread | fuzz) "$mode" ;;
+    *) echo "usage: scripts/sanitize.sh [address] [thread] [fuzz]" >&2; exit 2 ;;
   esac
 done

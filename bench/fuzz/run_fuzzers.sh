@@ -5,9 +5,12 @@
 # for SECONDS (default 60) from a copy of its seed corpus and prints, per
 # target: runs, runs per second, edges covered, corpus size, crashes
 # (inputs saved under BUILD_DIR/crashes/<target>/) and slow units (inputs
-# over 10 s, not errors). Prints figures; asserts nothing. Single
+# over 10 s, not errors). Exits 1 when a target crashed in this run (so
+# scripts/sanitize.sh fuzz can run it in CI), 0 otherwise. Single
 # allocations over 1 GiB count as crashes (-malloc_limit_mb), which is how an
 # allocation bomb shows.
+#   NFDT_FUZZ_OPT: the optimisation and debug flags (default "-O2 -g"; CI's
+#   brief runs build with "-O1 -g1", about half the compile time).
 set -u
 seconds=${1:-60}
 build=${2:-build-fuzz}
@@ -15,14 +18,16 @@ shift $(( $# < 2 ? $# : 2 ))
 targets=("$@")
 [ ${#targets[@]} -eq 0 ] && targets=(draco obj openmesh gltf pc2 model)
 src=$(cd "$(dirname "$0")/../.." && pwd)
-flags="-fsanitize=address,undefined -fsanitize=fuzzer-no-link -fno-omit-frame-pointer -g"
+opt=${NFDT_FUZZ_OPT:--O2 -g}
+flags="-fsanitize=address,undefined -fsanitize=fuzzer-no-link -fno-omit-frame-pointer"
 [ "$seconds" -ge 1 ] 2>/dev/null || { echo "SECONDS must be >= 1"; exit 2; }
 mkdir -p "$build"
 if [ ! -f "$build/build.ninja" ]; then
   CCACHE_BASEDIR=$src cmake -S "$src" -B "$build" -G Ninja \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang \
     -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_CXX_FLAGS="$flags" \
-    -DCMAKE_C_FLAGS="$flags" -DNFDT_FUZZ=ON -DNFDT_BUILD_TESTS=OFF \
+    -DCMAKE_C_FLAGS="$flags" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$opt -DNDEBUG" \
+    -DCMAKE_C_FLAGS_RELWITHDEBINFO="$opt -DNDEBUG" -DNFDT_FUZZ=ON -DNFDT_BUILD_TESTS=OFF \
     -DNFDT_BUILD_SERVICE=OFF >"$build/configure.log" 2>&1 ||
     { echo "configure failed, see $build/configure.log"; exit 1; }
 fi
@@ -37,6 +42,7 @@ for t in "${targets[@]}"; do
   cp -n "$src/fuzz/corpus/$t/"* "$corpus/" 2>/dev/null
   [ -d "$src/fuzz/regressions/$t" ] && cp -n "$src/fuzz/regressions/$t/"* \
     "$corpus/" 2>/dev/null
+  before=$(ls "$crashes" | grep -vc '^slow-unit-')
   log="$build/fuzz_$t.log"
   ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1 \
     UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
@@ -52,4 +58,10 @@ for t in "${targets[@]}"; do
     "$(( runs / (seconds > 0 ? seconds : 1) ))" "${edges:-?}" \
     "$(ls "$corpus" | wc -l)" "$(ls "$crashes" | grep -vc '^slow-unit-')" \
     "$(ls "$crashes" | grep -c '^slow-unit-')"
+  after=$(ls "$crashes" | grep -vc '^slow-unit-')
+  if [ "$after" -gt "$before" ]; then
+    crashed=1
+    echo "  $t: $((after - before)) new crash input(s) in $crashes; the log is $log"
+  fi
 done
+exit "${crashed:-0}"
