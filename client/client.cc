@@ -192,14 +192,14 @@ class Client::Impl {
                                              std::string* registration) {
     NFDT_ASSIGN_OR_RETURN(const EncodedReading encoded,
                           EncodeTargetReading(reading));
-    NFDT_ASSIGN_OR_RETURN(std::string draco,
-                          EncodeMeshDraco(neutral, DracoOptions{0, 5}));
+    NFDT_ASSIGN_OR_RETURN(const EncodedNeutral encoded_neutral,
+                          EncodeNeutral(neutral));
     std::string id;
     NFDT_RETURN_IF_ERROR(WithRetries([&](Server& server) -> absl::Status {
       grpc::ClientContext context;
       Prepare(&context, true);
       v1::RegisterTargetRequest request;
-      request.set_neutral_draco(draco);
+      SetNeutral(encoded_neutral, &request);
       SetReading(encoded, &request);
       v1::RegisterTargetResponse response;
       NFDT_RETURN_IF_ERROR(FromGrpcStatus(
@@ -215,8 +215,8 @@ class Client::Impl {
                                   const TargetReading& reading) {
     NFDT_ASSIGN_OR_RETURN(const EncodedReading encoded,
                           EncodeTargetReading(reading));
-    NFDT_ASSIGN_OR_RETURN(std::string draco,
-                          EncodeMeshDraco(target_neutral, DracoOptions{0, 5}));
+    NFDT_ASSIGN_OR_RETURN(const EncodedNeutral encoded_neutral,
+                          EncodeNeutral(target_neutral));
     Rig rig;
     NFDT_RETURN_IF_ERROR(WithRetries([&](Server& server) -> absl::Status {
       rig = Rig{};
@@ -224,7 +224,7 @@ class Client::Impl {
       grpc::ClientContext context;
       Prepare(&context, true);
       v1::TransferBlendshapesRequest request;
-      request.set_neutral_draco(draco);
+      SetNeutral(encoded_neutral, &request);
       SetReading(encoded, &request);
       request.set_displacement_encoding(
           options_.int16_displacements ? v1::DISPLACEMENT_ENCODING_INT16
@@ -264,7 +264,7 @@ class Client::Impl {
   };
   struct Shared {
     const RetargetJob* job;
-    std::string neutral_draco;
+    EncodedNeutral neutral;
     EncodedReading reading;
     std::optional<DracoFrameCodec> codec;
     std::atomic<int64_t> frames_done{0};
@@ -303,9 +303,7 @@ absl::StatusOr<RetargetSummary> Client::Impl::Retarget(const RetargetJob& job) {
   shared.total = static_cast<int64_t>(job.indices.size());
   NFDT_ASSIGN_OR_RETURN(shared.reading,
                         EncodeTargetReading(job.target_reading));
-  NFDT_ASSIGN_OR_RETURN(
-      shared.neutral_draco,
-      EncodeMeshDraco(job.target_neutral, DracoOptions{0, 5}));
+  NFDT_ASSIGN_OR_RETURN(shared.neutral, EncodeNeutral(job.target_neutral));
   // Frames travel relative to the template neutral: far finer quantisation
   // at the same bits.
   NFDT_ASSIGN_OR_RETURN(ServerInfo info, GetInfo(/*include_template=*/true));
@@ -406,7 +404,7 @@ absl::Status Client::Impl::RunStream(Shared& shared, Chunk& chunk,
 
   v1::RetargetRequest start_request;
   v1::StreamStart* start = start_request.mutable_start();
-  start->set_neutral_draco(shared.neutral_draco);
+  SetNeutral(shared.neutral, start);
   SetReading(shared.reading, start);
   start->mutable_options()->set_frame_encoding(
       v1::FRAME_ENCODING_RELATIVE_TO_TEMPLATE);

@@ -138,4 +138,21 @@ absl::StatusOr<EncodedReading> EncodeTargetReading(
   return out;
 }
 
+absl::StatusOr<EncodedNeutral> EncodeNeutral(const Mesh& neutral) {
+  EncodedNeutral out;
+  NFDT_ASSIGN_OR_RETURN(out.draco,
+                        EncodeMeshDraco(neutral, DracoOptions{0, 5}));
+  bool triangles = true;
+  for (int f = 0; f < neutral.faces.num_faces(); ++f) {
+    triangles = triangles && neutral.faces.arity(f) == 3;
+  }
+  if (!triangles) {
+    out.face_sizes.reserve(neutral.faces.num_faces());
+    for (int f = 0; f < neutral.faces.num_faces(); ++f) {
+      out.face_sizes.push_back(static_cast<uint32_t>(neutral.faces.arity(f)));
+    }
+  }
+  return out;
+}
+
 }  // namespace nfdt::client

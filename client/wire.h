@@ -2,6 +2,10 @@
 #ifndef NFDT_CLIENT_WIRE_H_
 #define NFDT_CLIENT_WIRE_H_
 
+#include <cstdint>
+#include <string>
+#include <vector>
+
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "client/client.h"
@@ -41,6 +45,22 @@ void SetReading(const EncodedReading& r, Message* m) {
   m->set_target_units(r.units);
   m->set_target_up(r.up);
   m->set_target_front(r.front);
+}
+
+// A target neutral as requests carry it: a lossless Draco mesh (triangles,
+// vertex order kept) and, when the mesh has faces other than triangles,
+// each face's corner count (neutral_face_sizes), so the server registers
+// the same polygons `nfdt transfer-rig` reads from the file.
+struct EncodedNeutral {
+  std::string draco;
+  std::vector<uint32_t> face_sizes;  // empty for an all-triangle mesh
+};
+absl::StatusOr<EncodedNeutral> EncodeNeutral(const Mesh& neutral);
+template <typename Message>
+void SetNeutral(const EncodedNeutral& n, Message* m) {
+  m->set_neutral_draco(n.draco);
+  m->mutable_neutral_face_sizes()->Assign(n.face_sizes.begin(),
+                                          n.face_sizes.end());
 }
 
 absl::Status FillServerInfo(const v1::GetInfoResponse& response,

@@ -80,12 +80,14 @@ class RetargetServer::Impl final : public v1::Retargeting::CallbackService {
   absl::Status Admit(grpc::CallbackServerContext* context) const;
 
   // targets.cc
-  // The target named by a oneof (id or inline neutral), registered; the
-  // registration runs on the calling thread (callers run it on an
-  // executor). Errors: NOT_FOUND, INVALID_ARGUMENT, RESOURCE_EXHAUSTED.
-  absl::StatusOr<std::string> ResolveTarget(const std::string* target_id,
-                                            const TargetReadingFields& reading,
-                                            const std::string* neutral_draco);
+  // The target named by a oneof (id or inline neutral with its
+  // neutral_face_sizes), registered; the registration runs on the calling
+  // thread (callers run it on an executor). Errors: NOT_FOUND,
+  // INVALID_ARGUMENT (also face sizes given with an id), RESOURCE_EXHAUSTED.
+  absl::StatusOr<std::string> ResolveTarget(
+      const std::string* target_id, const TargetReadingFields& reading,
+      const std::string* neutral_draco,
+      const std::vector<uint32_t>& face_sizes);
   struct Registered {
     std::string id;
     bool already_registered = false;

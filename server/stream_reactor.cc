@@ -289,7 +289,8 @@ absl::Status RetargetReactor::HandleStart(v1::StreamStart* start) {
   if (by_id) id = std::move(*start->mutable_target_id());
   if (inline_neutral) neutral = std::move(*start->mutable_neutral_draco());
   auto task = [impl = impl_, link = link_, cancelled = cancelled_, by_id,
-               inline_neutral, reading = ReadingOf(*start), id = std::move(id),
+               inline_neutral, reading = ReadingOf(*start),
+               face_sizes = FaceSizesOf(*start), id = std::move(id),
                neutral = std::move(neutral)] {
     absl::StatusOr<Started> started = absl::CancelledError("stream ended");
     if (!cancelled->load()) {
@@ -297,7 +298,8 @@ absl::Status RetargetReactor::HandleStart(v1::StreamStart* start) {
         NFDT_ASSIGN_OR_RETURN(
             std::string target,
             impl->ResolveTarget(by_id ? &id : nullptr, reading,
-                                inline_neutral ? &neutral : nullptr));
+                                inline_neutral ? &neutral : nullptr,
+                                face_sizes));
         NFDT_ASSIGN_OR_RETURN(Mesh mesh, impl->engine_->TargetNeutral(target));
         started = Started{target, mesh.num_vertices()};
         return absl::OkStatus();

@@ -47,8 +47,13 @@ int RetargetServer::Impl::RegisteredTargets() {
 
 absl::StatusOr<std::string> RetargetServer::Impl::ResolveTarget(
     const std::string* target_id, const TargetReadingFields& reading,
-    const std::string* neutral_draco) {
+    const std::string* neutral_draco, const std::vector<uint32_t>& face_sizes) {
   if (target_id != nullptr) {
+    if (!face_sizes.empty()) {
+      return absl::InvalidArgumentError(
+          "neutral_face_sizes belong to an inline neutral_draco, not to a "
+          "target_id");
+    }
     if (!engine_->HasTarget(*target_id)) {
       return absl::NotFoundError(absl::StrCat(
           "target ", Echo(*target_id),
@@ -58,8 +63,8 @@ absl::StatusOr<std::string> RetargetServer::Impl::ResolveTarget(
   }
   if (neutral_draco != nullptr) {
     NFDT_ASSIGN_OR_RETURN(
-        Mesh neutral,
-        DecodeNeutral(*neutral_draco, options_.max_vertices, "neutral_draco"));
+        Mesh neutral, DecodeNeutral(*neutral_draco, face_sizes,
+                                    options_.max_vertices, "neutral_draco"));
     NFDT_ASSIGN_OR_RETURN(TargetOptions target_options,
                           DecodeTargetReading(reading));
     NFDT_ASSIGN_OR_RETURN(Registered registered,

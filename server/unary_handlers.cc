@@ -96,8 +96,9 @@ grpc::ServerUnaryReactor* RetargetServer::Impl::RegisterTarget(
     absl::Status s = Guarded("RegisterTarget", [&]() -> absl::Status {
       NFDT_RETURN_IF_ERROR(CancelledOrExpired(context));
       NFDT_ASSIGN_OR_RETURN(
-          Mesh neutral, DecodeNeutral(request->neutral_draco(),
-                                      options_.max_vertices, "neutral_draco"));
+          Mesh neutral,
+          DecodeNeutral(request->neutral_draco(), FaceSizesOf(*request),
+                        options_.max_vertices, "neutral_draco"));
       NFDT_ASSIGN_OR_RETURN(TargetOptions target_options,
                             DecodeTargetReading(ReadingOf(*request)));
       NFDT_ASSIGN_OR_RETURN(Registered registered,
@@ -196,7 +197,8 @@ RetargetServer::Impl::TransferBlendshapes(
                         request->target_case() ==
                                 v1::TransferBlendshapesRequest::kNeutralDraco
                             ? &request->neutral_draco()
-                            : nullptr));
+                            : nullptr,
+                        FaceSizesOf(*request)));
       std::vector<std::string> names;
       std::vector<Positions> shapes;
       const Rig& rig = engine_->template_rig();

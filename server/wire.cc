@@ -47,8 +47,9 @@ void AppendLittleEndian(uint32_t bits, std::string* out) {
 
 }  // namespace
 
-absl::StatusOr<Mesh> DecodeNeutral(const std::string& draco, int max_vertices,
-                                   const std::string& field) {
+absl::StatusOr<Mesh> DecodeNeutral(const std::string& draco,
+                                   const std::vector<uint32_t>& face_sizes,
+                                   int max_vertices, const std::string& field) {
   if (draco.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(field, " is empty"));
   }
@@ -72,6 +73,16 @@ absl::StatusOr<Mesh> DecodeNeutral(const std::string& draco, int max_vertices,
     return absl::ResourceExhaustedError(
         absl::StrCat(field, ": ", mesh->num_vertices(),
                      " vertices, over the server limit of ", max_vertices));
+  }
+  if (!face_sizes.empty()) {
+    absl::StatusOr<PolygonFaces> polygons =
+        RegroupFans(mesh->faces, face_sizes);
+    if (!polygons.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("neutral_face_sizes: ", polygons.status().message(),
+                       " (of ", field, ")"));
+    }
+    mesh->faces = *std::move(polygons);
   }
   NFDT_RETURN_IF_ERROR(CheckFinite(mesh->positions, field));
   NFDT_RETURN_IF_ERROR(

@@ -3,7 +3,9 @@
 #ifndef NFDT_SERVER_WIRE_H_
 #define NFDT_SERVER_WIRE_H_
 
+#include <cstdint>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
@@ -19,11 +21,21 @@ namespace nfdt::service {
 inline constexpr double kMaxCoordinate = 1e5;
 inline constexpr double kMaxDisplacement = 1e5;
 
-// A target neutral from a Draco mesh buffer; checks vertex count against
-// `max_vertices` (RESOURCE_EXHAUSTED), finiteness and kMaxCoordinate
-// (INVALID_ARGUMENT).
-absl::StatusOr<Mesh> DecodeNeutral(const std::string& draco, int max_vertices,
-                                   const std::string& field);
+// A target neutral from a Draco mesh buffer and, when not empty, its
+// polygons' corner counts (the request's neutral_face_sizes: each polygon
+// the fan of that many corners' triangles, RegroupFans); checks vertex count
+// against `max_vertices` (RESOURCE_EXHAUSTED), finiteness and kMaxCoordinate
+// (INVALID_ARGUMENT), and that the sizes group the triangles
+// (INVALID_ARGUMENT naming neutral_face_sizes).
+absl::StatusOr<Mesh> DecodeNeutral(const std::string& draco,
+                                   const std::vector<uint32_t>& face_sizes,
+                                   int max_vertices, const std::string& field);
+
+// A request's neutral_face_sizes, copied.
+template <typename Message>
+std::vector<uint32_t> FaceSizesOf(const Message& m) {
+  return {m.neutral_face_sizes().begin(), m.neutral_face_sizes().end()};
+}
 
 // Template positions of one frame (#Vtemplate by 3, millimetres), decoded
 // absolute or relative to `template_neutral` as `encoding` says; a buffer of

@@ -164,6 +164,49 @@ Triangles Triangulate(const PolygonFaces& faces,
   return tris;
 }
 
+absl::StatusOr<PolygonFaces> RegroupFans(const PolygonFaces& triangles,
+                                         const std::vector<uint32_t>& sizes) {
+  const int count = triangles.num_faces();
+  if (triangles.num_corners() != 3 * count) {
+    return absl::InvalidArgumentError(
+        "polygon sizes given for faces that are not all triangles");
+  }
+  int64_t needed = 0;
+  for (size_t k = 0; k < sizes.size(); ++k) {
+    if (sizes[k] < 3) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "polygon ", k, " has ", sizes[k], " corners (at least 3)"));
+    }
+    needed += sizes[k] - 2;
+  }
+  if (needed != count) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("the ", sizes.size(), " polygon sizes make ", needed,
+                     " triangles, the mesh has ", count));
+  }
+  PolygonFaces polygons;
+  polygons.corners.reserve(static_cast<size_t>(count) + 2 * sizes.size());
+  polygons.offsets.reserve(sizes.size() + 1);
+  int t = 0;
+  for (size_t k = 0; k < sizes.size(); ++k) {
+    const int32_t* first = triangles.face(t);
+    polygons.corners.insert(polygons.corners.end(), first, first + 3);
+    for (uint32_t j = 1; j + 2 < sizes[k]; ++j) {
+      const int32_t* next = triangles.face(t + static_cast<int>(j));
+      if (next[0] != first[0] || next[1] != polygons.corners.back()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("polygon ", k, " (", sizes[k],
+                         " corners): its triangles are not a fan from its "
+                         "first corner"));
+      }
+      polygons.corners.push_back(next[2]);
+    }
+    polygons.offsets.push_back(static_cast<int32_t>(polygons.corners.size()));
+    t += static_cast<int>(sizes[k] - 2);
+  }
+  return polygons;
+}
+
 EdgeList Edges(const PolygonFaces& faces) {
   std::vector<std::pair<int, int>> all;
   all.reserve(faces.num_corners());

@@ -11,6 +11,7 @@
 
 #include "Eigen/Core"
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 
 namespace nfdt {
 
@@ -97,6 +98,16 @@ struct Rig {
 // corner). `source_face`, when given, receives the polygon of each triangle.
 Triangles Triangulate(const PolygonFaces& faces,
                       std::vector<int>* source_face = nullptr);
+
+// The inverse of Triangulate: `triangles` (faces of 3 corners, as
+// Triangulate wrote them) grouped back into polygons of `sizes` corners each
+// (in order, each at least 3): polygon k is the fan of the next sizes[k] - 2
+// triangles. INVALID_ARGUMENT when the triangles are not all of 3 corners,
+// when the sizes do not use up exactly the triangles (sum of sizes[k] - 2),
+// or when a polygon's triangles are not a fan (first corner shared, each
+// triangle starting at the last one's third corner), naming the polygon.
+absl::StatusOr<PolygonFaces> RegroupFans(const PolygonFaces& triangles,
+                                         const std::vector<uint32_t>& sizes);
 
 // Connected components through faces. Returns the component of each vertex
 // (0-based, numbered in order of first vertex); an unreferenced vertex is a

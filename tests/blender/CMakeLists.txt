@@ -34,6 +34,8 @@ set_tests_properties(blender_test_model PROPERTIES
   LABELS blender FIXTURES_SETUP blender_model)
 nfdt_blender_test(blender_addon_service
   --server $<TARGET_FILE:nfdt-server> --client $<TARGET_FILE:nfdt-client>
-  --model ${blender_model})
+  --model ${blender_model}
+  --default-model ${CMAKE_SOURCE_DIR}/models/default.nfdt
+  --body ${NFDT_SHARED_DATA_DIR}/makehuman/makehuman_character.obj)
 set_tests_properties(blender_addon_service PROPERTIES
   FIXTURES_REQUIRED blender_model)

@@ -41,6 +41,8 @@ def parse_args():
     p.add_argument("--server", default="")
     p.add_argument("--client", default="")
     p.add_argument("--model", default="")
+    p.add_argument("--default-model", default="")
+    p.add_argument("--body", default="")
     return p.parse_args(argv)
 
 
@@ -421,6 +423,89 @@ def test_service(args):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def read_obj(path):
+    """Positions (flat) and polygons (0-based vertex lists) of an OBJ."""
+    positions, faces = [], []
+    with open(path) as f:
+        for line in f:
+            words = line.split()
+            if not words:
+                continue
+            if words[0] == "v":
+                positions += [float(t) for t in words[1:4]]
+            elif words[0] == "f":
+                faces.append([int(w.split("/")[0]) - 1 for w in words[1:]])
+    return positions, faces
+
+
+def test_whole_body(args):
+    """A whole character as a rigger has it in Blender (issue 28): the
+    MakeHuman body of ../shared (decimetres, quads, +Y up as its OBJ holds
+    it), "mm per unit" 100, through the default model. Its shape keys are
+    nfdt-client's for the same file (`--target-units dm`: the server sees
+    the same polygons), and every vertex the service leaves still (the body
+    below the neck) keeps its basis coordinates to the bit in every key."""
+    if not args.body or not os.path.exists(args.body):
+        print("whole body: skipped, no %s (set NFDT_SHARED_DATA_DIR)" %
+              args.body)
+        return
+    server = Server(args.server, args.default_model)
+    tmp = tempfile.mkdtemp(prefix="nfdt_blender_body_")
+    try:
+        set_server(server.address)
+        positions, faces = read_obj(args.body)
+        body = make_object("makehuman", positions, faces)
+        check(len(body.data.polygons) == len(faces), "polygons lost")
+        select_only(body)
+        settings = bpy.context.scene.nfdt
+        settings.mm_per_unit = 100.0
+        started = time.time()
+        bpy.ops.nfdt.transfer_shape_keys()
+        seconds = time.time() - started
+        settings.mm_per_unit = 1.0
+        names = list(body["nfdt_shape_keys"])
+        check("jawOpen" in names, "no jawOpen key: %s" % names)
+        # nfdt-client on the millimetres the add-on sent (its float32
+        # basis times 100, rounded to float32, written exactly): the same
+        # registration. (The file's own decimetres, read in double, register
+        # a few hundredths to 0.3 mm differently: the registration is that
+        # sensitive to float32 rounding of its input.)
+        basis = key_positions(body, "Basis")
+        sent = array("f", (v * 100.0 for v in basis))
+        body_mm = os.path.join(tmp, "body_mm.obj")
+        write_obj(body_mm, sent, faces)
+        rig_dir = os.path.join(tmp, "rig")
+        subprocess.run([args.client, "transfer-rig", "--server",
+                        server.address, "--target", body_mm,
+                        "--target-units", "mm", "--out", rig_dir],
+                       check=True)
+        # The body: below 5.3 dm, under the head region's lower edge (5.41
+        # dm in the registration line, tests/tool/whole_body_test.sh).
+        below = [v for v in range(len(basis) // 3) if basis[3 * v + 1] < 5.3]
+        worst = 0.0
+        for name in names:
+            key = key_positions(body, name)
+            ref = [c / 100.0 for c in
+                   read_obj_positions(os.path.join(rig_dir, name + ".obj"))]
+            worst = max(worst, max_diff(key, ref))
+            for v in below:
+                check(all(key[3 * v + a] == basis[3 * v + a]
+                          for a in range(3)),
+                      "%s moves body vertex %d (y %.4f dm)" %
+                      (name, v, basis[3 * v + 1]))
+        still = len(below)
+        # 1e-5 dm = 1e-3 mm: float32 keys and displacements.
+        check(worst < 1e-5, "whole-body keys differ from nfdt-client by "
+              "%g dm" % worst)
+        check(still > 8000, "only %d vertices below the head" % still)
+        print("whole body: %d keys on %d vertices in %.1f s, max |add-on - "
+              "nfdt-client| = %.3g dm, %d body vertices still in every key" %
+              (len(names), len(positions) // 3, seconds, worst, still))
+    finally:
+        server.stop()
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def _keyed_shape(obj, frame):
     """Positions of the retarget key that is on at `frame`."""
     block = obj.data.shape_keys.key_blocks["nfdt_f%04d" % frame]
@@ -442,6 +527,8 @@ def main():
         check(args.model and os.path.exists(args.model),
               "--server needs --model MODEL, an existing model file")
         test_service(args)
+        if args.default_model:
+            test_whole_body(args)
     print("ALL PASSED")
 
 

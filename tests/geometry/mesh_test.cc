@@ -28,6 +28,36 @@ TEST(MeshTest, TriangulatesQuadsKeepingSourceFace) {
   EXPECT_EQ(source, (std::vector<int>{0, 0, 1}));
 }
 
+// RegroupFans undoes Triangulate, and says where sizes do not fit.
+TEST(MeshTest, RegroupsFansIntoTheirPolygons) {
+  PolygonFaces polygons;
+  polygons.Add({0, 1, 2, 3});
+  polygons.Add({1, 4, 2});
+  polygons.Add({0, 3, 5, 6, 7});
+  const Triangles t = Triangulate(polygons);
+  PolygonFaces triangles;
+  for (Eigen::Index k = 0; k < t.rows(); ++k) {
+    triangles.Add({t(k, 0), t(k, 1), t(k, 2)});
+  }
+  absl::StatusOr<PolygonFaces> back = RegroupFans(triangles, {4, 3, 5});
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_TRUE(*back == polygons);
+  EXPECT_THAT(RegroupFans(triangles, {4, 3, 4}),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("make 5 triangles, the mesh has 6")));
+  EXPECT_THAT(RegroupFans(triangles, {4, 3, 2, 3, 3}),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("polygon 2 has 2 corners")));
+  // Sizes that add up but pair triangles of different polygons.
+  EXPECT_THAT(RegroupFans(triangles, {3, 4, 5}),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("polygon 1 (4 corners): its triangles are "
+                                 "not a fan")));
+  EXPECT_THAT(RegroupFans(polygons, {4, 3, 5}),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("not all triangles")));
+}
+
 TEST(MeshTest, ComponentsCountUnreferencedVertices) {
   Mesh m = QuadAndTriangle();
   int count = 0;

@@ -14,6 +14,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <limits>
 #include <thread>
 #include <tuple>
@@ -118,6 +119,129 @@ double MaxDiff(const Positions& a, const Positions& b) {
   return (a - b).cwiseAbs().maxCoeff();
 }
 
+// The real engine behind a gate the test holds (the warm-up's transfer
+// waits on it) and with failures the test switches on: an engine error on
+// every frame, or a stored neutral that is not the one registered (what a
+// 64-bit target-id collision looks like from the server). The codes no
+// input can provoke otherwise: UNAVAILABLE while warming up, and INTERNAL.
+class FaultyEngine : public Engine {
+ public:
+  struct Switches {
+    std::promise<void> open;
+    std::shared_future<void> opened = open.get_future().share();
+    std::atomic<bool> fail_frames{false};
+    std::atomic<bool> other_neutral{false};
+  };
+  FaultyEngine(std::unique_ptr<Engine> engine, std::shared_ptr<Switches> s)
+      : engine_(std::move(engine)), switches_(std::move(s)) {}
+  const ModelInfo& info() const override { return engine_->info(); }
+  const Rig& template_rig() const override { return engine_->template_rig(); }
+  absl::StatusOr<std::string> RegisterTarget(
+      const Mesh& neutral, const TargetOptions& options) override {
+    return engine_->RegisterTarget(neutral, options);
+  }
+  absl::StatusOr<std::string> TargetReport(
+      const std::string& target_id) const override {
+    return engine_->TargetReport(target_id);
+  }
+  bool HasTarget(const std::string& target_id) const override {
+    return engine_->HasTarget(target_id);
+  }
+  absl::StatusOr<Mesh> TargetNeutral(
+      const std::string& target_id) const override {
+    absl::StatusOr<Mesh> neutral = engine_->TargetNeutral(target_id);
+    if (neutral.ok() && switches_->other_neutral) {
+      neutral->positions(0, 0) += 1.0;
+    }
+    return neutral;
+  }
+  std::vector<absl::StatusOr<Positions>> TransferBatch(
+      const std::vector<TargetFrame>& frames) override {
+    switches_->opened.wait();
+    if (switches_->fail_frames) {
+      return std::vector<absl::StatusOr<Positions>>(
+          frames.size(), absl::InternalError("injected device failure"));
+    }
+    return engine_->TransferBatch(frames);
+  }
+
+ private:
+  std::unique_ptr<Engine> engine_;
+  std::shared_ptr<FaultyEngine::Switches> switches_;
+};
+
+TEST_F(ServiceTest, WarmingUpAndEngineFailuresHaveTheirCodes) {
+  EngineOptions engine_options;
+  engine_options.threads = 1;
+  ASSERT_OK_AND_ASSIGN(auto real, Engine::Load(Model(), engine_options));
+  auto switches = std::make_shared<FaultyEngine::Switches>();
+  service::ServerOptions options;
+  options.listen = "127.0.0.1:0";
+  ASSERT_OK_AND_ASSIGN(
+      auto server,
+      service::RetargetServer::Start(
+          std::make_unique<FaultyEngine>(std::move(real), switches), options));
+  auto channel = grpc::CreateChannel(absl::StrCat("127.0.0.1:", server->port()),
+                                     grpc::InsecureChannelCredentials());
+  auto stub = v1::Retargeting::NewStub(channel);
+  const auto get_info = [&] {
+    grpc::ClientContext context;
+    v1::GetInfoRequest request;
+    v1::GetInfoResponse response;
+    return stub->GetInfo(&context, request, &response);
+  };
+  // The warm-up's frame waits at the gate: calls are told to come back.
+  grpc::Status status = get_info();
+  EXPECT_EQ(status.error_code(), grpc::UNAVAILABLE);
+  EXPECT_THAT(status.error_message(), HasSubstr("warming up"));
+  EXPECT_FALSE(server->serving());
+  switches->open.set_value();
+  ASSERT_OK(server->WaitUntilServing());
+  EXPECT_TRUE(get_info().ok());
+
+  // An engine failure ends the stream with INTERNAL, naming the frame.
+  switches->fail_frames = true;
+  {
+    grpc::ClientContext context;
+    auto stream = stub->Retarget(&context);
+    v1::RetargetRequest start;
+    ASSERT_OK_AND_ASSIGN(std::string neutral,
+                         EncodeMeshDraco(world_->target_neutral, {0, 5}));
+    start.mutable_start()->set_neutral_draco(neutral);
+    ASSERT_TRUE(stream->Write(start));
+    v1::RetargetRequest frame;
+    frame.mutable_frame()->set_index(0);
+    ASSERT_OK_AND_ASSIGN(*frame.mutable_frame()->mutable_positions_draco(),
+                         EncodePositionsDraco(world_->frames[0], {0, 5}));
+    ASSERT_TRUE(stream->Write(frame));
+    stream->WritesDone();
+    v1::RetargetResponse response;
+    while (stream->Read(&response)) {
+    }
+    status = stream->Finish();
+    EXPECT_EQ(status.error_code(), grpc::INTERNAL) << status.error_message();
+    EXPECT_THAT(status.error_message(), HasSubstr("injected device failure"));
+  }
+  switches->fail_frames = false;
+
+  // A resident id whose stored neutral is another mesh: INTERNAL, never
+  // another character's answers.
+  switches->other_neutral = true;
+  {
+    grpc::ClientContext context;
+    v1::RegisterTargetRequest request;
+    Mesh other = world_->target_neutral;
+    other.positions *= 1.01;
+    ASSERT_OK_AND_ASSIGN(*request.mutable_neutral_draco(),
+                         EncodeMeshDraco(other, {0, 5}));
+    v1::RegisterTargetResponse response;
+    status = stub->RegisterTarget(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::INTERNAL);
+    EXPECT_THAT(status.error_message(), HasSubstr("content-hash collision"));
+  }
+  server->Shutdown(1.0);
+}
+
 TEST_F(ServiceTest, StreamsSixtyFramesMatchingTheInProcessEngine) {
   ServerProcess server;
   ASSERT_OK(
@@ -148,22 +272,29 @@ TEST_F(ServiceTest, StreamsSixtyFramesMatchingTheInProcessEngine) {
             0);
   EXPECT_THAT(out, HasSubstr("retargeted 60 frames"));
 
-  // The in-process engine on the target and frames as the server decoded
-  // them: the wire adds only the Draco quantisation of the frames (bound
-  // below) and float32 rounding of the results. The target goes through
-  // lossless Draco, which stores triangles: its quads come back split along
-  // Draco's diagonals, a surface the template fit (core/geometry/
-  // surface_fit.h) sees a few hundredths of a millimetre apart from the
-  // fan-split quads of the OBJ.
+  // The in-process engine on the target as read from its file and on the
+  // frames as the server decoded them: the wire adds only the Draco
+  // quantisation of the frames (bound below) and float32 rounding of the
+  // results. The target goes through lossless Draco, which stores
+  // triangles, with its polygons' sizes beside it (neutral_face_sizes), so
+  // the server registers the OBJ's quads, not their triangles: registered
+  // on the triangles, the same target moves differently (checked below).
   EngineOptions engine_options;
   engine_options.threads = 1;
   ASSERT_OK_AND_ASSIGN(auto engine, Engine::Load(Model(), engine_options));
   ASSERT_OK_AND_ASSIGN(Mesh neutral, ReadMesh(Target()));
-  ASSERT_OK_AND_ASSIGN(std::string neutral_bytes,
-                       EncodeMeshDraco(neutral, DracoOptions{0, 5}));
-  ASSERT_OK_AND_ASSIGN(Mesh as_served, DecodeMeshDraco(neutral_bytes));
-  ASSERT_OK_AND_ASSIGN(std::string target_id,
-                       engine->RegisterTarget(as_served));
+  ASSERT_OK_AND_ASSIGN(std::string target_id, engine->RegisterTarget(neutral));
+  Mesh triangulated = neutral;
+  triangulated.faces = PolygonFaces{};
+  const Triangles triangles = Triangulate(neutral.faces);
+  for (Eigen::Index t = 0; t < triangles.rows(); ++t) {
+    triangulated.faces.Add({triangles(t, 0), triangles(t, 1), triangles(t, 2)});
+  }
+  ASSERT_GT(triangulated.faces.num_faces(), neutral.faces.num_faces())
+      << "the test target should hold quads";
+  ASSERT_OK_AND_ASSIGN(std::string triangles_id,
+                       engine->RegisterTarget(triangulated));
+  double worst_vs_triangles = 0;
   const Positions& reference = world_->template_rig.neutral.positions;
   DracoFrameCodec codec(reference, DracoOptions{14, 5});
   double worst_vs_engine = 0, worst_vs_exact = 0, codec_bound = 0;
@@ -183,11 +314,19 @@ TEST_F(ServiceTest, StreamsSixtyFramesMatchingTheInProcessEngine) {
                  MaxDiff(got.positions, neutral.positions + on_wire[0]));
     worst_vs_exact = std::max(
         worst_vs_exact, MaxDiff(got.positions, neutral.positions + exact[0]));
+    ASSERT_OK_AND_ASSIGN(auto on_triangles,
+                         engine->Transfer(triangles_id, {decoded}));
+    worst_vs_triangles =
+        std::max(worst_vs_triangles,
+                 MaxDiff(got.positions, neutral.positions + on_triangles[0]));
   }
   std::cout << "max |server - engine(decoded frames)| " << worst_vs_engine
             << " mm, max |server - engine(exact frames)| " << worst_vs_exact
-            << " mm, codec bound " << codec_bound << " mm\n";
-  EXPECT_LT(worst_vs_engine, 1e-3);  // OBJ text and float32 rounding
+            << " mm, codec bound " << codec_bound
+            << " mm, max |server - engine(target's triangles)| "
+            << worst_vs_triangles << " mm\n";
+  EXPECT_LT(worst_vs_engine, 1e-3);     // OBJ text and float32 rounding
+  EXPECT_GT(worst_vs_triangles, 2e-3);  // what the face sizes change
   // The network amplifies input error by a modest factor at most.
   EXPECT_LT(worst_vs_exact, 1e-3 + 20 * codec_bound);
   EXPECT_THAT(server.Log(), HasSubstr("frames=60"));
@@ -837,6 +976,36 @@ TEST_F(ServiceTest, TransfersTheTemplateRig) {
     EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT) << field;
     EXPECT_THAT(status.error_message(), HasSubstr(field));
   }
+  // Polygon sizes that do not group the Draco triangles are named; so are
+  // sizes beside a target id (they belong to an inline neutral).
+  request.set_target_up(v1::AXIS_AUTO);
+  request.set_target_front(v1::AXIS_AUTO);
+  ASSERT_OK_AND_ASSIGN(Mesh target, ReadMesh(Target()));
+  const int triangles = static_cast<int>(Triangulate(target.faces).rows());
+  ASSERT_OK_AND_ASSIGN(draco, EncodeMeshDraco(target, {0, 5}));
+  request.set_neutral_draco(draco);
+  for (const auto& [sizes, message] :
+       {std::pair{std::vector<uint32_t>(triangles + 1, 3), "make"},
+        std::pair{std::vector<uint32_t>{2}, "at least 3"}}) {
+    grpc::ClientContext sizes_context;
+    request.mutable_neutral_face_sizes()->Assign(sizes.begin(), sizes.end());
+    status = stub->RegisterTarget(&sizes_context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT) << message;
+    EXPECT_THAT(status.error_message(), HasSubstr("neutral_face_sizes: "))
+        << status.error_message();
+    EXPECT_THAT(status.error_message(), HasSubstr(message));
+  }
+  grpc::ClientContext by_id_context;
+  v1::TransferBlendshapesRequest by_id;
+  by_id.set_target_id("0123456789abcdef");
+  by_id.add_neutral_face_sizes(4);
+  auto reader = stub->TransferBlendshapes(&by_id_context, by_id);
+  v1::TransferBlendshapesResponse shape;
+  while (reader->Read(&shape)) {
+  }
+  status = reader->Finish();
+  EXPECT_EQ(status.error_code(), grpc::INVALID_ARGUMENT);
+  EXPECT_THAT(status.error_message(), HasSubstr("neutral_face_sizes"));
 }
 
 // A lossless frame of `t` whose Draco header claims 2^31-1 points (the
@@ -1588,6 +1757,86 @@ TEST_F(ServiceTest,
   EXPECT_EQ(r.frames, kStreams * kSequence);
   EXPECT_EQ(r.out_of_order, 0);
   EXPECT_EQ(r.mismatched, 0);
+}
+
+// A whole character through the service (issue 28): the MakeHuman body of
+// ../shared (decimetres, quads) retargeted with nfdt-client, frames of the
+// default model's template, against the in-process engine on the same
+// polygons and units. Its positions are first rounded to float32, as the
+// wire's lossless Draco carries them (the registration moves up to 0.3 mm
+// with that rounding), so both sides register the same mesh. Every output
+// frame keeps the body below the head region (under 5.3 dm) to the bit.
+TEST(WholeBodyServiceTest, RetargetsASequenceOntoTheWholeBody) {
+  const std::string body_path =
+      SharedDataDir() + "/makehuman/makehuman_character.obj";
+  if (SharedDataDir().empty() || !fs::exists(body_path)) {
+    GTEST_SKIP() << "no " << body_path << " (set NFDT_SHARED_DATA_DIR)";
+  }
+  const std::string dir =
+      (fs::temp_directory_path() /
+       ("nfdt_whole_body_service_" + std::to_string(getpid())))
+          .string();
+  fs::create_directories(dir + "/frames");
+  ASSERT_OK_AND_ASSIGN(Mesh body, ReadMesh(body_path));
+  body.positions = body.positions.cast<float>().cast<double>();
+  const std::string target = dir + "/body.obj";
+  ASSERT_OK(WriteMesh(target, body));
+  const std::string model =
+      std::string(NFDT_SOURCE_DIR) + "/models/default.nfdt";
+  EngineOptions engine_options;
+  engine_options.threads = 1;
+  ASSERT_OK_AND_ASSIGN(auto engine, Engine::Load(model, engine_options));
+  const Rig& rig = engine->template_rig();
+  std::vector<Positions> frames;
+  for (int k = 0; k < rig.num_shapes(); ++k) {
+    frames.push_back(rig.shapes[k].positions);
+    Mesh frame = rig.neutral;
+    frame.positions = frames.back();
+    ASSERT_OK(
+        WriteMesh(absl::StrFormat("%s/frames/f_%04d.obj", dir, k), frame));
+  }
+  TargetOptions decimetres;
+  decimetres.unit_mm = 100;
+  ASSERT_OK_AND_ASSIGN(const std::string id,
+                       engine->RegisterTarget(body, decimetres));
+  ASSERT_OK_AND_ASSIGN(const std::vector<Positions> expected,
+                       engine->Transfer(id, frames));
+
+  ServerProcess server;
+  ASSERT_OK(server.Start(model, dir));
+  ASSERT_OK(server.WaitServing());
+  std::string out, err;
+  ASSERT_EQ(
+      RunProcess({ClientBinary(), "retarget", "--server", server.address(),
+                  "--target", target, "--target-units", "dm", "--frames",
+                  dir + "/frames", "--out", dir + "/out", "--quiet"},
+                 &out, &err),
+      0)
+      << err;
+  double worst = 0;
+  int body_rows = 0;
+  for (int f = 0; f < static_cast<int>(frames.size()); ++f) {
+    ASSERT_OK_AND_ASSIGN(
+        Mesh got, ReadMesh(absl::StrFormat("%s/out/frame_%06d.obj", dir, f)));
+    ASSERT_EQ(got.num_vertices(), body.num_vertices());
+    EXPECT_TRUE(got.faces == body.faces) << "frame " << f;
+    worst =
+        std::max(worst, MaxDiff(got.positions, body.positions + expected[f]));
+    body_rows = 0;
+    for (int v = 0; v < body.num_vertices(); ++v) {
+      if (body.positions(v, 1) >= 5.3) continue;
+      ++body_rows;
+      EXPECT_TRUE(got.positions.row(v) == body.positions.row(v))
+          << "frame " << f << " moves body vertex " << v;
+    }
+  }
+  std::cout << frames.size() << " frames onto " << body.num_vertices()
+            << " vertices: max |client - engine| " << worst << " dm, "
+            << body_rows << " body vertices still\n";
+  // Draco's 14-bit frames and float32 displacements (dm: 1e-4 = 0.01 mm).
+  EXPECT_LT(worst, 1e-4);
+  EXPECT_GT(body_rows, 8000);
+  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -168,11 +168,15 @@ class Client:
                 include_template_neutral=include_template_neutral))
         return Info(response)
 
-    def register_target(self, positions, triangles, up="AUTO", front="AUTO"):
+    def register_target(self, positions, triangles, up="AUTO", front="AUTO",
+                        face_sizes=()):
         """Registers a target neutral (positions in millimetres: the add-on
         converts with its "mm per unit"); `up` and `front` name its up axis
         and the axis its face looks along ("AUTO", "POSITIVE_Z", ...: the
-        nfdt.v1 Axis names without AXIS_); returns (target_id, vertices)."""
+        nfdt.v1 Axis names without AXIS_); `face_sizes`, when the mesh has
+        polygons other than triangles, each polygon's corner count, with
+        `triangles` holding each polygon as the fan of its first corner
+        (neutral_face_sizes); returns (target_id, vertices)."""
         try:
             buffer = draco.encode_mesh(positions, triangles)
         except draco.DracoError as e:
@@ -183,7 +187,8 @@ class Client:
                                   neutral_draco=buffer,
                                   target_units=pb.LENGTH_UNIT_MILLIMETRE,
                                   target_up=pb.Axis.Value("AXIS_" + up),
-                                  target_front=pb.Axis.Value("AXIS_" + front)))
+                                  target_front=pb.Axis.Value("AXIS_" + front),
+                                  neutral_face_sizes=list(face_sizes)))
         return response.target_id, response.vertices
 
     def transfer_blendshapes(self, target_id, shapes=None, progress=None,

@@ -113,11 +113,27 @@ def neutral_positions(obj, scale=1.0):
     return _flat_co(mesh.vertices, len(mesh.vertices), scale)
 
 
-def mesh_triangles(mesh):
-    mesh.calc_loop_triangles()
-    tris = array("i", bytes(12 * len(mesh.loop_triangles)))
-    mesh.loop_triangles.foreach_get("vertices", tris)
-    return tris
+def mesh_faces(mesh):
+    """The mesh's polygons as the service takes them: (triangles, sizes),
+    each polygon the fan of its first corner's triangles in polygon order,
+    and each polygon's corner count (empty when all are triangles), so the
+    server registers the polygons themselves, as nfdt-client sends a mesh
+    file's."""
+    count = len(mesh.polygons)
+    starts = array("i", bytes(4 * count))
+    totals = array("i", bytes(4 * count))
+    mesh.polygons.foreach_get("loop_start", starts)
+    mesh.polygons.foreach_get("loop_total", totals)
+    corners = array("i", bytes(4 * len(mesh.loops)))
+    mesh.loops.foreach_get("vertex_index", corners)
+    triangles = array("i")
+    for start, total in zip(starts, totals):
+        first = corners[start]
+        for k in range(1, total - 1):
+            triangles.extend((first, corners[start + k],
+                              corners[start + k + 1]))
+    sizes = list(totals) if any(t != 3 for t in totals) else []
+    return triangles, sizes
 
 
 def evaluated_positions(obj, depsgraph, scale=1.0):
@@ -130,7 +146,10 @@ def evaluated_positions(obj, depsgraph, scale=1.0):
 
 
 def _shape_positions(neutral, displacement, inverse_scale):
-    return array("f", ((n + d) * inverse_scale
+    """Key positions in object units: `neutral` in object units plus the
+    displacement (millimetres) scaled back, so a vertex the service does not
+    move (a body below the neck) keeps its basis coordinates to the bit."""
+    return array("f", (n + d * inverse_scale
                        for n, d in zip(neutral, displacement)))
 
 
@@ -214,14 +233,14 @@ class NFDT_OT_transfer_shape_keys(bpy.types.Operator):
             return {"CANCELLED"}
         scale = context.scene.nfdt.mm_per_unit
         neutral = neutral_positions(obj, scale)
-        triangles = mesh_triangles(obj.data)
+        triangles, sizes = mesh_faces(obj.data)
         wm = context.window_manager
         wm.progress_begin(0, 1)
         try:
             with make_client(context) as c:
                 target_id, _ = c.register_target(
                     neutral, triangles, context.scene.nfdt.target_up,
-                    context.scene.nfdt.target_front)
+                    context.scene.nfdt.target_front, face_sizes=sizes)
                 shapes = c.transfer_blendshapes(
                     target_id,
                     progress=lambda done, total: wm.progress_update(
@@ -235,9 +254,10 @@ class NFDT_OT_transfer_shape_keys(bpy.types.Operator):
         _remove_tagged_keys(obj, TRANSFER_TAG)
         _ensure_basis(obj)
         made = []
+        basis = neutral_positions(obj)
         for name, displacement in shapes:
             made.append(_add_key(obj, name, _shape_positions(
-                neutral, displacement, 1.0 / scale)).name)
+                basis, displacement, 1.0 / scale)).name)
         obj[TRANSFER_TAG] = made
         obj["nfdt_target_id"] = target_id
         self.report({"INFO"}, "NFDT: %d shape keys on %s" %
@@ -269,12 +289,14 @@ class RetargetJob:
         self.output = settings.output
         self.cache_path = bpy.path.abspath(settings.cache_path)
         self.neutral = neutral_positions(target, self.scale)
+        self.basis = neutral_positions(target)  # object units
         self.client = make_client(context)
         try:
             self.info = self.client.info()
+            triangles, sizes = mesh_faces(target.data)
             target_id, _ = self.client.register_target(
-                self.neutral, mesh_triangles(target.data), settings.target_up,
-                settings.target_front)
+                self.neutral, triangles, settings.target_up,
+                settings.target_front, face_sizes=sizes)
             self.session = self.client.retarget_session(
                 target_id, label="blender %s -> %s" % (template.name,
                                                        target.name),
@@ -350,7 +372,7 @@ class RetargetJob:
         made = []
         for frame in self.frames:
             block = _add_key(obj, "nfdt_f%04d" % frame, _shape_positions(
-                self.neutral, results[frame], inverse))
+                self.basis, results[frame], inverse))
             block.value = 0.0
             made.append(block.name)
             path = 'key_blocks["%s"].value' % bpy.utils.escape_identifier(
@@ -374,7 +396,7 @@ class RetargetJob:
             f.write(b"POINTCACHE2\0" + struct.pack(
                 "<iiffi", 1, n, float(self.frames[0]), 1.0, len(self.frames)))
             for frame in self.frames:
-                values = _shape_positions(self.neutral, results[frame],
+                values = _shape_positions(self.basis, results[frame],
                                           inverse)
                 if sys.byteorder != "little":
                     values.byteswap()
