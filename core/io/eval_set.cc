@@ -20,7 +20,7 @@ namespace {
 
 const std::set<std::string>& CaseKinds() {
   static const std::set<std::string> kinds = {
-      "static", "sequence", "interpolation", "irregular", "creature"};
+      "static", "sequence", "interpolation", "irregular", "creature", "body"};
   return kinds;
 }
 
@@ -135,7 +135,7 @@ absl::StatusOr<EvalSet> ReadEvalSet(const std::string& eval_dir) {
         !CaseKinds().count(c["kind"].get<std::string>())) {
       return bad(absl::StrCat(where, " (", ec.name,
                               ") \"kind\" must be one of static, sequence, "
-                              "interpolation, irregular, creature"));
+                              "interpolation, irregular, creature, body"));
     }
     ec.kind = c["kind"].get<std::string>();
     if (c.contains("subject")) {
@@ -170,7 +170,7 @@ absl::Status WriteEvalSetManifest(const EvalSet& set) {
       return absl::InvalidArgumentError(
           absl::StrCat(set.folder, ": case '", c.name, "' has kind '", c.kind,
                        "', expected static, sequence, interpolation, "
-                       "irregular or creature"));
+                       "irregular, creature or body"));
     }
     json entry = {{"name", c.name}, {"kind", c.kind}, {"subject", c.subject}};
     // The frame count comes from the case's point cache header when written.
@@ -208,6 +208,31 @@ absl::StatusOr<EvalCaseData> ReadEvalCase(const EvalCase& eval_case) {
                      " vertices but target_neutral.obj has ",
                      data.target_neutral.num_vertices()));
   }
+  const std::string case_path = (folder / "case.json").string();
+  if (fs::exists(case_path)) {
+    NFDT_ASSIGN_OR_RETURN(const json j, io_internal::ReadJsonFile(case_path));
+    if (!j.is_object()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(case_path, ": not a JSON object"));
+    }
+    if (j.contains("scored_vertices")) {
+      const json& n = j["scored_vertices"];
+      if (!n.is_number_integer() || n.get<int64_t>() < 1 ||
+          n.get<int64_t>() > data.target_neutral.num_vertices()) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            case_path, ": scored_vertices must be a whole number from 1 to ",
+            data.target_neutral.num_vertices(), " (the target's vertices)"));
+      }
+      data.scored_vertices = n.get<int>();
+    }
+    if (j.contains("delivered")) {
+      if (!j["delivered"].is_boolean()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(case_path, ": delivered must be true or false"));
+      }
+      data.delivered = j["delivered"].get<bool>();
+    }
+  }
   return data;
 }
 
@@ -232,6 +257,13 @@ absl::Status WriteEvalCase(const std::string& folder,
       WriteMesh((dir / "target_neutral.obj").string(), data.target_neutral));
   NFDT_RETURN_IF_ERROR(WritePointCache((dir / "template_frames.pc2").string(),
                                        data.template_frames));
+  if (data.scored_vertices >= 0 || data.delivered) {
+    json j = json::object();
+    if (data.scored_vertices >= 0) j["scored_vertices"] = data.scored_vertices;
+    if (data.delivered) j["delivered"] = true;
+    NFDT_RETURN_IF_ERROR(
+        WriteFileAtomically((dir / "case.json").string(), j.dump(2) + "\n"));
+  }
   return WritePointCache((dir / "ground_truth.pc2").string(),
                          data.ground_truth);
 }

@@ -17,9 +17,14 @@
 //   topology) EVAL/<case>/template_frames.pc2          the template performing
 //   (template topology) EVAL/<case>/ground_truth.pc2             the target
 //   performing (target topology)
+//   EVAL/<case>/case.json                    optional: {"scored_vertices":
+//   N (only the target's first N vertices are scored), "delivered": true (the
+//   target is a character as delivered, registered with its head found, not
+//   a subject in the template's frame)}
 // and manifest.json: {"template": "<path to template rig, relative to EVAL>",
 //   "units": "mm", "cases": [{"name": "...", "kind": "static|sequence|
-//   interpolation|irregular|creature", "subject": "...", "frames": N}, ...]}
+//   interpolation|irregular|creature|body", "subject": "...", "frames": N},
+//   ...]}
 #ifndef NFDT_CORE_IO_EVAL_SET_H_
 #define NFDT_CORE_IO_EVAL_SET_H_
 
@@ -65,6 +70,8 @@ struct EvalCaseData {
   Mesh target_neutral;
   std::vector<Positions> template_frames;  // template topology
   std::vector<Positions> ground_truth;     // target topology, same count
+  int scored_vertices = -1;  // the first N target vertices scored; -1: all
+  bool delivered = false;    // a whole character as delivered (case.json)
 };
 absl::StatusOr<EvalCaseData> ReadEvalCase(const EvalCase& eval_case);
 absl::Status WriteEvalCase(const std::string& folder, const EvalCaseData& data);

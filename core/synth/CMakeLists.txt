@@ -2,6 +2,7 @@
 # tessellations, subject database and evaluation set in memory). Geometry only;
 # `nfdt synth` writes it to disk.
 add_library(nfdt_synth
+  body.cc
   face_model.cc
   tessellation.cc
   world.cc

@@ -6,6 +6,7 @@
 
 #include "Eigen/Geometry"
 #include "absl/strings/str_cat.h"
+#include "core/synth/body.h"
 #include "core/synth/random.h"
 
 namespace nfdt::synth {
@@ -268,6 +269,18 @@ World::World(const WorldOptions& options) : options_(options) {
                          false, static_set});
   eval_cases_.push_back({"creature_seq0", "creature", "creature", -1, false,
                          false, eval_sequences[0]});
+  // Last, so the cases above keep their indices: each evaluated subject's
+  // face on a simple body, delivered as a whole character.
+  const int listed = static_cast<int>(eval_cases_.size());
+  for (int k = 0; k < listed; ++k) {
+    const EvalCaseSpec& spec = eval_cases_[k];
+    if (spec.kind != "static") continue;
+    EvalCaseSpec body = spec;
+    body.name = spec.subject + "_body";
+    body.kind = "body";
+    body.on_body = true;
+    eval_cases_.push_back(std::move(body));
+  }
 }
 
 Rig World::TemplateRig() const {
@@ -352,6 +365,17 @@ EvalCaseResult World::GenerateEvalCase(int index) const {
       out.template_frames.push_back(template_model_->Evaluate(a));
     }
     out.ground_truth.push_back(target.Evaluate(a));
+  }
+  if (spec.on_body) {
+    const int face = out.target_neutral.num_vertices();
+    out.target_neutral = OnSimpleBody(out.target_neutral);
+    out.scored_vertices = face;
+    const int all = out.target_neutral.num_vertices();
+    for (Positions& truth : out.ground_truth) {
+      truth.conservativeResize(all, 3);
+      truth.bottomRows(all - face) =
+          out.target_neutral.positions.bottomRows(all - face);
+    }
   }
   return out;
 }

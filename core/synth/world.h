@@ -94,18 +94,26 @@ struct SubjectData {
 
 struct EvalCaseSpec {
   std::string name;     // "subject_100_static", "creature_seq0", ...
-  std::string kind;     // static, sequence, interpolation, irregular, creature
+  std::string kind;     // static, sequence, interpolation, irregular, creature,
+                        // body
   std::string subject;  // subject name or "creature"
   int subject_index = -1;        // into subjects(); -1 for the creature
   bool irregular = false;        // target on the irregular tessellation
   bool linear_template = false;  // template frames = linear rig blend
   std::vector<Activations> frames;
+  // The target is the subject's face on a simple body (body.h), delivered
+  // as a whole character: registered with its head found, not as a subject
+  // of the database; only the face's vertices are scored.
+  bool on_body = false;
 };
 
 struct EvalCaseResult {
   Mesh target_neutral;                     // target topology
   std::vector<Positions> template_frames;  // template topology, #V by 3 mm
   std::vector<Positions> ground_truth;     // target topology, #V by 3 mm
+  // On a body: the face's vertex count (its rows come first; the body's
+  // ground truth is its neutral); -1: every vertex is scored.
+  int scored_vertices = -1;
 };
 
 class World {

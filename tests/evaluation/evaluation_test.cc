@@ -88,13 +88,56 @@ TEST(EvaluationTest, FailedMethodIsReportedNotFatal) {
   Method broken;
   broken.name = "broken";
   broken.transfer = [](const Mesh&, const Mesh& target,
-                       const std::vector<Positions>& frames)
-      -> absl::StatusOr<std::vector<Positions>> {
+                       const std::vector<Positions>& frames,
+                       bool) -> absl::StatusOr<std::vector<Positions>> {
     return std::vector<Positions>(frames.size() + 1, target.positions);
   };
   ASSERT_OK_AND_ASSIGN(EvalReport r,
                        EvaluateCases(w.tmpl, w.cases, {broken}, {}));
   EXPECT_THAT(r.cases[0].note, HasSubstr("failed: error metric"));
+}
+
+// A face on a body: only the scored vertices count, the method is told the
+// target is delivered, and a body that moves is named in the case's note
+// (with the figures kept).
+TEST(EvaluationTest, ScoredVerticesAndABodyThatMoves) {
+  World w = MakeWorld(2);
+  NamedCase& c = w.cases[0];
+  c.info.kind = "body";
+  const int face = c.data.target_neutral.num_vertices();
+  c.data.scored_vertices = face;
+  c.data.delivered = true;
+  Mesh& target = c.data.target_neutral;
+  const Positions body = target.positions.topRows(4).array() + 500.0;
+  target.positions.conservativeResize(face + 4, 3);
+  target.positions.bottomRows(4) = body;
+  target.faces.Add({face, face + 1, face + 2});
+  for (Positions& truth : c.data.ground_truth) {
+    truth.conservativeResize(face + 4, 3);
+    truth.bottomRows(4) = body;
+  }
+  std::vector<bool> told;
+  Method exact;  // the ground truth's face, the body moved by 0.5 mm
+  exact.name = "exact";
+  exact.transfer =
+      [&](const Mesh&, const Mesh& t, const std::vector<Positions>& frames,
+          bool delivered) -> absl::StatusOr<std::vector<Positions>> {
+    told.push_back(delivered);
+    std::vector<Positions> out;
+    for (size_t f = 0; f < frames.size(); ++f) {
+      Positions p = w.cases[0].data.ground_truth[f];
+      if (t.num_vertices() > face) p(face + 1, 0) += 0.5;
+      out.push_back(p);
+    }
+    return out;
+  };
+  ASSERT_OK_AND_ASSIGN(EvalReport r, EvaluateCases(w.tmpl, {c}, {exact}, {}));
+  ASSERT_EQ(r.cases.size(), 1u);
+  EXPECT_EQ(told, std::vector<bool>{true});
+  EXPECT_LT(r.cases[0].stats.mean_mm, 1e-9);  // the body is not scored
+  EXPECT_EQ(r.cases[0].stats.frames, 2);
+  EXPECT_THAT(r.cases[0].note, HasSubstr("the body moved (up to 0.5 mm)"));
+  EXPECT_THAT(r.Markdown(), HasSubstr("the body moved"));
 }
 
 TEST(EvaluationTest, TemplateCheckFailsTheWholeEvaluationUpFront) {

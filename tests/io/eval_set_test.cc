@@ -1,5 +1,6 @@
 #include "core/io/eval_set.h"
 
+#include <filesystem>
 #include <fstream>
 
 #include "core/base/files.h"
@@ -56,6 +57,38 @@ TEST(EvalSetTest, ManifestAndCaseRoundTrip) {
   data.ground_truth.pop_back();
   EXPECT_THAT(WriteEvalCase(dir + "/eval/bad", data),
               StatusIs(absl::StatusCode::kInvalidArgument));
+}
+
+// A face on a body: case.json says which vertices are scored and that the
+// target is delivered as a character; values out of range are named.
+TEST(EvalSetTest, CaseJsonCarriesScoredVerticesAndDelivered) {
+  const std::string dir = TempDir("eval_case_json");
+  EvalCaseData data;
+  data.target_neutral = QuadTestMesh();
+  const Positions p = data.target_neutral.positions;
+  data.template_frames = {p};
+  data.ground_truth = {p};
+  ASSERT_OK(WriteEvalCase(dir + "/plain", data));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/plain/case.json"));
+  data.scored_vertices = 2;
+  data.delivered = true;
+  ASSERT_OK(WriteEvalCase(dir + "/body", data));
+  ASSERT_OK_AND_ASSIGN(EvalCaseData back,
+                       ReadEvalCase({"body", "body", "s", dir + "/body"}));
+  EXPECT_EQ(back.scored_vertices, 2);
+  EXPECT_TRUE(back.delivered);
+  ASSERT_OK_AND_ASSIGN(EvalCaseData plain,
+                       ReadEvalCase({"plain", "static", "s", dir + "/plain"}));
+  EXPECT_EQ(plain.scored_vertices, -1);
+  EXPECT_FALSE(plain.delivered);
+  std::ofstream(dir + "/body/case.json") << R"({"scored_vertices": 99})";
+  EXPECT_THAT(ReadEvalCase({"body", "body", "s", dir + "/body"}),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("case.json: scored_vertices must be")));
+  std::ofstream(dir + "/body/case.json") << R"({"delivered": "yes"})";
+  EXPECT_THAT(ReadEvalCase({"body", "body", "s", dir + "/body"}),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("delivered must be true or false")));
 }
 
 TEST(EvalSetTest, ListSubjectsSortedWithSplitsAndChecksNeutral) {

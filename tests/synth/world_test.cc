@@ -7,6 +7,7 @@
 #include <map>
 
 #include "Eigen/Geometry"
+#include "core/geometry/head_region.h"
 #include "core/synth/random.h"
 #include "gtest/gtest.h"
 #include "tests/testing/status_matchers.h"
@@ -140,6 +141,8 @@ TEST(WorldTest, OneTopologyPerTessellationAcrossSubjectsAndFrames) {
   for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
     const EvalCaseResult r = world.GenerateEvalCase(c);
     const bool irr = world.eval_cases()[c].irregular;
+    if (world.eval_cases()[c].on_body) continue;  // BodyCases... below
+    EXPECT_EQ(r.scored_vertices, -1);
     EXPECT_EQ(r.target_neutral.num_vertices(), irr ? nirr : nv);
     EXPECT_EQ(
         TopologyHash(r.target_neutral.num_vertices(), r.target_neutral.faces),
@@ -148,6 +151,52 @@ TEST(WorldTest, OneTopologyPerTessellationAcrossSubjectsAndFrames) {
     for (const auto& f : r.template_frames) EXPECT_EQ(f.rows(), nv);
     for (const auto& f : r.ground_truth) EXPECT_EQ(f.rows(), irr ? nirr : nv);
   }
+}
+
+// Each evaluated subject's static case again with the face on a simple
+// body (core/synth/body.h), listed after every other case: the face's
+// vertices first and scored, the body's ground truth its own neutral, and a
+// body whose head the registration finds.
+TEST(WorldTest, BodyCasesPutTheStaticFaceOnABody) {
+  const World world(SmallWorld());
+  const int nv = world.regular().samples.size();
+  int bodies = 0;
+  bool body_seen = false;
+  for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
+    const EvalCaseSpec& spec = world.eval_cases()[c];
+    if (!spec.on_body) {
+      EXPECT_FALSE(body_seen) << spec.name << " after a body case";
+      continue;
+    }
+    body_seen = true;
+    ++bodies;
+    EXPECT_EQ(spec.kind, "body");
+    EXPECT_EQ(spec.name, spec.subject + "_body");
+    int face_case = -1;
+    for (int k = 0; k < c; ++k) {
+      if (world.eval_cases()[k].name == spec.subject + "_static") face_case = k;
+    }
+    ASSERT_GE(face_case, 0);
+    const EvalCaseResult face = world.GenerateEvalCase(face_case);
+    const EvalCaseResult body = world.GenerateEvalCase(c);
+    ASSERT_EQ(body.scored_vertices, nv);
+    ASSERT_GT(body.target_neutral.num_vertices(), nv + 500);
+    EXPECT_TRUE(body.target_neutral.positions.topRows(nv) ==
+                face.target_neutral.positions);
+    ASSERT_EQ(body.ground_truth.size(), face.ground_truth.size());
+    const int rest = body.target_neutral.num_vertices() - nv;
+    for (size_t f = 0; f < body.ground_truth.size(); ++f) {
+      EXPECT_TRUE(body.ground_truth[f].topRows(nv) == face.ground_truth[f]);
+      EXPECT_TRUE(body.ground_truth[f].bottomRows(rest) ==
+                  body.target_neutral.positions.bottomRows(rest));
+    }
+    HeadSummary summary;
+    ASSERT_OK_AND_ASSIGN(HeadRegion head, LocateHead(body.target_neutral,
+                                                     HeadOptions(), &summary));
+    EXPECT_TRUE(head.body) << spec.name << ": " << summary.BriefReport();
+    EXPECT_EQ(head.unit_mm, 1.0) << summary.BriefReport();
+  }
+  EXPECT_GT(bodies, 0);
 }
 
 // The other-topology captures of a held-out subject: the same person as the

@@ -35,15 +35,15 @@ Method DeltaMethod() {
   Method m;
   m.name = "delta";
   m.transfer = [](const Mesh& tmpl, const Mesh& target,
-                  const std::vector<Positions>& frames)
-      -> absl::StatusOr<std::vector<Positions>> {
+                  const std::vector<Positions>& frames,
+                  bool delivered) -> absl::StatusOr<std::vector<Positions>> {
     if (SameTopology(tmpl, target)) {
       return DeltaTransfer(tmpl.positions, frames, target.positions);
     }
-    // Evaluation targets are subjects of a registered database: in the
-    // template's frame and millimetres.
+    // Evaluation targets are subjects of a registered database (in the
+    // template's frame and millimetres) unless delivered as characters.
     CorrespondenceOptions options;
-    options.keep_pose = true;
+    options.keep_pose = !delivered;
     NFDT_ASSIGN_OR_RETURN(Correspondence c,
                           ComputeCorrespondence(tmpl, target, options));
     return DeltaTransfer(c, tmpl.positions, frames, target.positions);
@@ -59,8 +59,8 @@ Method DeformationTransferMethod(bool anchor_mean) {
       anchor_mean ? DeformationTransferOptions::Placement::kAnchorMean
                   : DeformationTransferOptions::Placement::kFixedVertices;
   m.transfer = [options](const Mesh& tmpl, const Mesh& target,
-                         const std::vector<Positions>& frames)
-      -> absl::StatusOr<std::vector<Positions>> {
+                         const std::vector<Positions>& frames,
+                         bool) -> absl::StatusOr<std::vector<Positions>> {
     if (!SameTopology(tmpl, target)) {
       return absl::FailedPreconditionError("topology differs");
     }
@@ -85,6 +85,7 @@ const char* const kKindOrder[] = {"static",
                                   "sequence",
                                   "interpolation",
                                   "irregular",
+                                  "body",
                                   "creature",
                                   "pairs-static",
                                   "pairs-sequence",
@@ -112,6 +113,41 @@ int KindRank(const std::string& kind) {
 }
 
 std::string Fmt(double v) { return absl::StrFormat("%.3f", v); }
+
+// Per-frame errors of `out` against the case's ground truth over its scored
+// vertices (all, or the first scored_vertices: a face on a body). The rest
+// (the body) must stay the neutral's: how far it moves goes into `note`.
+absl::StatusOr<std::vector<Eigen::VectorXd>> ScoredErrors(
+    const std::vector<Positions>& out, const EvalCaseData& data,
+    std::string* note) {
+  const int n = data.scored_vertices;
+  if (n < 0) return PerFrameErrors(out, data.ground_truth);
+  std::vector<Positions> head, truth;
+  double body_moved = 0;
+  for (size_t f = 0; f < out.size() && f < data.ground_truth.size(); ++f) {
+    if (out[f].rows() != data.ground_truth[f].rows()) break;
+    head.push_back(out[f].topRows(n));
+    truth.push_back(data.ground_truth[f].topRows(n));
+    const Eigen::Index rest = out[f].rows() - n;
+    if (rest > 0) {
+      // Against the neutral itself (the ground truth went through float32).
+      body_moved =
+          std::max(body_moved, (out[f].bottomRows(rest) -
+                                data.target_neutral.positions.bottomRows(rest))
+                                   .rowwise()
+                                   .norm()
+                                   .maxCoeff());
+    }
+  }
+  if (head.size() != out.size() || out.size() != data.ground_truth.size()) {
+    return PerFrameErrors(out, data.ground_truth);  // its error names it
+  }
+  if (body_moved > 0) {
+    *note = absl::StrCat("the body moved (up to ",
+                         absl::StrFormat("%.3g", body_moved), " mm)");
+  }
+  return PerFrameErrors(head, truth);
+}
 
 class Evaluator {
  public:
@@ -141,8 +177,9 @@ class Evaluator {
         r.note = "n/a: " + method.unavailable;
       } else {
         const auto start = std::chrono::steady_clock::now();
-        absl::StatusOr<std::vector<Positions>> out = method.transfer(
-            template_, data.target_neutral, data.template_frames);
+        absl::StatusOr<std::vector<Positions>> out =
+            method.transfer(template_, data.target_neutral,
+                            data.template_frames, data.delivered);
         r.seconds = std::chrono::duration<double>(
                         std::chrono::steady_clock::now() - start)
                         .count();
@@ -153,7 +190,7 @@ class Evaluator {
                    std::string(out.status().message());
         } else {
           absl::StatusOr<std::vector<Eigen::VectorXd>> e =
-              PerFrameErrors(*out, data.ground_truth);
+              ScoredErrors(*out, data, &r.note);
           if (!e.ok()) {
             r.note = "failed: " + std::string(e.status().message());
           } else {
@@ -537,15 +574,16 @@ std::string EvalReport::Markdown() const {
                   "median | std | max | seconds | note |\n|---|---|---|---:|"
                   "---:|---:|---:|---:|---:|---|\n");
   for (const CaseResult& c : cases) {
-    if (!c.note.empty()) {
+    if (c.stats.frames == 0) {
       absl::StrAppend(&md, "| ", c.case_name, " | ", c.kind, " | ", c.method,
                       " | | | | | | | ", c.note, " |\n");
-    } else {
+    } else {  // figures, and a note such as "the body moved"
       absl::StrAppend(&md, "| ", c.case_name, " | ", c.kind, " | ", c.method,
                       " | ", c.stats.frames, " | ", Fmt(c.stats.mean_mm), " | ",
                       Fmt(c.stats.median_mm), " | ", Fmt(c.stats.std_mm), " | ",
                       Fmt(c.stats.max_mm), " | ",
-                      absl::StrFormat("%.2f", c.seconds), " | |\n");
+                      absl::StrFormat("%.2f", c.seconds), " | ", c.note,
+                      " |\n");
     }
   }
   if (!images.empty()) {

@@ -26,11 +26,14 @@ namespace nfdt {
 
 // Transfers template frames (each #Vtemplate by 3, mm) onto the target
 // neutral; returns the target frames (absolute positions, #Vtarget by 3).
-// A method that does not apply to a case returns FAILED_PRECONDITION with
-// the reason ("topology differs"); the report shows "n/a: <reason>".
+// `delivered` (EvalCaseData::delivered): the target is a whole character as
+// a studio delivers it (its head found, aligned, units detected); else a
+// subject of a registered database, in the template's frame and mm, kept as
+// it is. A method that does not apply to a case returns FAILED_PRECONDITION
+// with the reason ("topology differs"); the report shows "n/a: <reason>".
 using TransferFn = std::function<absl::StatusOr<std::vector<Positions>>(
     const Mesh& template_neutral, const Mesh& target_neutral,
-    const std::vector<Positions>& template_frames)>;
+    const std::vector<Positions>& template_frames, bool delivered)>;
 
 struct Method {
   std::string name;  // "delta", "dt", "nfdt"

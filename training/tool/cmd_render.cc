@@ -212,7 +212,7 @@ int RunRender(const std::vector<std::string>& args) {
       continue;
     }
     absl::StatusOr<std::vector<Positions>> r =
-        mt.transfer(tmpl, data.target_neutral, chosen);
+        mt.transfer(tmpl, data.target_neutral, chosen, data.delivered);
     if (!r.ok()) {
       std::fprintf(stderr, "%s: n/a: %s\n", mt.name.c_str(),
                    std::string(r.status().message()).c_str());

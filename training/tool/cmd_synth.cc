@@ -309,6 +309,8 @@ int RunSynth(const std::vector<std::string>& args) {
         data.target_neutral = r.target_neutral;
         data.template_frames = r.template_frames;
         data.ground_truth = r.ground_truth;
+        data.scored_vertices = r.scored_vertices;
+        data.delivered = world.eval_cases()[c].on_body;
         absl::Status s =
             MakeDirectories(eval_dir + "/" + world.eval_cases()[c].name);
         if (s.ok())

@@ -75,9 +75,10 @@ Method MakeModelMethod(const std::string& name, const std::string& model_path,
     }
     return s;
   };
-  m.transfer = [shared, map_template](const Mesh& tmpl, const Mesh& target,
-                                      const std::vector<Positions>& frames)
-      -> absl::StatusOr<std::vector<Positions>> {
+  m.transfer = [shared, map_template](
+                   const Mesh& tmpl, const Mesh& target,
+                   const std::vector<Positions>& frames,
+                   bool delivered) -> absl::StatusOr<std::vector<Positions>> {
     const Mesh& own = shared->template_rig().neutral;
     if (own.num_vertices() != tmpl.num_vertices()) {
       return absl::FailedPreconditionError(absl::StrCat(
@@ -94,7 +95,7 @@ Method MakeModelMethod(const std::string& name, const std::string& model_path,
       input = &mapped;
     }
     TargetOptions registered;  // database subjects: the template's frame
-    registered.keep_pose = true;
+    registered.keep_pose = !delivered;
     absl::StatusOr<std::string> id = shared->RegisterTarget(target, registered);
     if (!id.ok()) return id.status();
     absl::StatusOr<std::vector<Positions>> d = shared->Transfer(*id, *input);
