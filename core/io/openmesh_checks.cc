@@ -281,9 +281,9 @@ absl::StatusOr<PlyHeader> PlyHeaderOf(const std::string& bytes,
     std::vector<absl::string_view> words =
         absl::StrSplit(line, absl::ByAnyChar(" \t"), absl::SkipEmpty());
     const size_t after_line =
-        line.empty() ? after_previous
-                     : static_cast<size_t>(line.data() - bytes.data()) +
-                           line.size();
+        line.empty()
+            ? after_previous
+            : static_cast<size_t>(line.data() - bytes.data()) + line.size();
     if (number == 1) {
       if (line != "ply") return refuse("is not 'ply'");
       continue;
@@ -398,8 +398,8 @@ bool IsPlyFloat(const std::string& type) {
          type == "float64";
 }
 bool IsPlySigned(const std::string& type) {
-  return type == "char" || type == "short" || type == "int" ||
-         type == "int8" || type == "int16" || type == "int32";
+  return type == "char" || type == "short" || type == "int" || type == "int8" ||
+         type == "int16" || type == "int32";
 }
 
 // One value of a PLY body, as OpenMesh reads it: a word of a text body or
@@ -415,8 +415,7 @@ class PlyValues {
 
   // The next value; false at the end of the body. `word` is the text (for
   // a text body), `value` the number of an integer type (binary).
-  bool Next(const std::string& type, absl::string_view* word,
-            int64_t* value) {
+  bool Next(const std::string& type, absl::string_view* word, int64_t* value) {
     if (!binary_) return words_.Next(word);
     const int size = PlySize(type);
     if (at_ + size > bytes_.size()) return false;
@@ -475,11 +474,11 @@ bool IsStreamInteger(absl::string_view word, bool allow_sign) {
 // body (it reads no bytes for them), double colours (read as integers).
 absl::Status CheckPlyBody(const std::string& bytes, const PlyHeader& header,
                           const std::string& path, const ReadLimits& limits) {
-  static const char* const kVertexFloats[] = {"x",  "y",  "z", "nx", "ny",
-                                              "nz", "u",  "s", "v",  "t"};
+  static const char* const kVertexFloats[] = {"x",  "y", "z", "nx", "ny",
+                                              "nz", "u", "s", "v",  "t"};
   static const char* const kColours[] = {
-      "red", "green", "blue", "alpha", "diffuse_red", "diffuse_green",
-      "diffuse_blue"};
+      "red",         "green",         "blue",        "alpha",
+      "diffuse_red", "diffuse_green", "diffuse_blue"};
   const auto named = [](const std::string& name, const auto& names) {
     for (const char* n : names) {
       if (name == n) return true;
@@ -531,8 +530,8 @@ absl::Status CheckPlyBody(const std::string& bytes, const PlyHeader& header,
         };
         const auto next = [&](const std::string& type) -> absl::Status {
           if (!values.Next(type, &word, &number)) {
-            return fail(absl::StrCat("the file ends inside its ",
-                                     property.name));
+            return fail(
+                absl::StrCat("the file ends inside its ", property.name));
           }
           if (values.binary()) return absl::OkStatus();
           const bool ok = IsPlyFloat(type) ? IsStreamFloat(word)
@@ -550,12 +549,11 @@ absl::Status CheckPlyBody(const std::string& bytes, const PlyHeader& header,
         NFDT_RETURN_IF_ERROR(next(property.count_type));
         const int64_t corners = values.binary() ? number : Count(word);
         if (corners < 3 || corners > limits.max_face_corners) {
-          return fail(absl::StrCat("corner count ",
-                                   values.binary() ? absl::StrCat(number)
-                                                   : std::string(word.substr(
-                                                         0, 30)),
-                                   " is not from 3 to ",
-                                   limits.max_face_corners));
+          return fail(
+              absl::StrCat("corner count ",
+                           values.binary() ? absl::StrCat(number)
+                                           : std::string(word.substr(0, 30)),
+                           " is not from 3 to ", limits.max_face_corners));
         }
         for (int64_t c = 0; c < corners; ++c) {
           NFDT_RETURN_IF_ERROR(next(property.type));
@@ -695,7 +693,8 @@ absl::StatusOr<DeclaredCounts> CheckOpenMeshInput(const std::string& bytes,
     NFDT_RETURN_IF_ERROR(
         CheckOffBody(bytes, off.counts_line, off.layout, counts, path, limits));
   }
-  if (ext == "ply") NFDT_RETURN_IF_ERROR(CheckPlyBody(bytes, ply, path, limits));
+  if (ext == "ply")
+    NFDT_RETURN_IF_ERROR(CheckPlyBody(bytes, ply, path, limits));
   return counts;
 }
 
