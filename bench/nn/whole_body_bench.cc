@@ -9,6 +9,10 @@
 // row 2 costs what row 0 does per frame and row 1 what its denser head
 // costs: the body outside the region is never computed.
 //
+// The correspondence, registration and transfer rows run each body with the
+// fade beyond the face (second argument 0) and with the smooth extension
+// (1, the default: its free vertices and memory are counted).
+//
 //   nfdt_bench_whole_body [--benchmark_filter=Transfer]
 #include <array>
 #include <functional>
@@ -85,10 +89,15 @@ Mesh SplitFaces3x3(const Mesh& m,
       const int bd1 = along(b, d, 1), bd2 = along(b, d, 2);
       const int da1 = along(d, a, 1), da2 = along(d, a, 2);
       const int mid = add((p[a] + p[b] + p[d]) / 3);
-      for (const auto& t : std::vector<std::array<int, 3>>{
-               {a, ab1, da2}, {ab1, ab2, mid}, {ab1, mid, da2},
-               {ab2, b, bd1}, {ab2, bd1, mid}, {mid, bd1, bd2},
-               {mid, bd2, da1}, {da2, mid, da1}, {da1, bd2, d}})
+      for (const auto& t : std::vector<std::array<int, 3>>{{a, ab1, da2},
+                                                           {ab1, ab2, mid},
+                                                           {ab1, mid, da2},
+                                                           {ab2, b, bd1},
+                                                           {ab2, bd1, mid},
+                                                           {mid, bd1, bd2},
+                                                           {mid, bd2, da1},
+                                                           {da2, mid, da1},
+                                                           {da1, bd2, d}})
         out.faces.Add({t[0], t[1], t[2]});
     } else {
       out.faces.Add(c, n);
@@ -111,12 +120,12 @@ struct Bodies {
 const Bodies& Data() {
   static Bodies* data = [] {
     auto* d = new Bodies;
-    const std::string path =
-        std::string(NFDT_SHARED_DATA_DIR) + "/makehuman/makehuman_character.obj";
+    const std::string path = std::string(NFDT_SHARED_DATA_DIR) +
+                             "/makehuman/makehuman_character.obj";
     absl::StatusOr<Mesh> mesh = ReadMesh(path);
     if (!mesh.ok()) {
-      d->error = absl::StrCat("no MakeHuman character: ",
-                              mesh.status().message());
+      d->error =
+          absl::StrCat("no MakeHuman character: ", mesh.status().message());
       return d;
     }
     d->body[0] = *mesh;
@@ -149,11 +158,16 @@ const Bodies& Data() {
 
 // Registering alternates two ids (units detected, units given) for the same
 // work, so that no row reads the cache.
-TargetOptions Registration(int iteration) {
+TargetOptions Registration(int iteration, bool smooth_extension) {
   TargetOptions options;
   options.unit_mm = iteration % 2 == 0 ? 0 : kDecimetre;
+  options.smooth_extension = smooth_extension;
   return options;
 }
+
+// The second argument of the rows that take one: 1 for the smooth extension
+// beyond the face (the default), 0 for the fade.
+bool Smooth(const benchmark::State& state) { return state.range(1) != 0; }
 
 // The row's body (labelled with its vertex count), or nullptr with the row
 // skipped and the reason said.
@@ -188,13 +202,19 @@ void BM_Correspondence(benchmark::State& state) {
   const Mesh& body = *row;
   const Bodies& d = Data();
   const Mesh& tmpl = d.engine->template_rig().neutral;
+  CorrespondenceOptions options;
+  options.smooth_extension = Smooth(state);
   ResetPeak();
   for (auto _ : state) {
     absl::StatusOr<Correspondence> c =
-        ComputeCorrespondence(tmpl, body, CorrespondenceOptions());
+        ComputeCorrespondence(tmpl, body, options);
     if (!c.ok()) return state.SkipWithError("ComputeCorrespondence failed");
     state.counters["covered"] =
         static_cast<double>(c->CoveredVertices().size());
+    state.counters["extended"] =
+        static_cast<double>(c->extension.free_vertices().size());
+    state.counters["extension_MiB"] =
+        static_cast<double>(c->extension.bytes()) / (1 << 20);
   }
   state.counters["peak_MiB"] = PeakRssMiB();
 }
@@ -207,8 +227,8 @@ void BM_RegisterTarget(benchmark::State& state) {
   ResetPeak();
   int iteration = 0;
   for (auto _ : state) {
-    absl::StatusOr<std::string> id =
-        d.engine->RegisterTarget(body, Registration(iteration++));
+    absl::StatusOr<std::string> id = d.engine->RegisterTarget(
+        body, Registration(iteration++, Smooth(state)));
     if (!id.ok()) return state.SkipWithError(id.status().ToString().c_str());
   }
   state.counters["peak_MiB"] = PeakRssMiB();
@@ -224,7 +244,7 @@ void BM_Transfer(benchmark::State& state) {
   for (const Blendshape& s : d.engine->template_rig().shapes)
     frames.push_back(s.positions);
   absl::StatusOr<std::string> id =
-      d.engine->RegisterTarget(body, Registration(0));
+      d.engine->RegisterTarget(body, Registration(0, Smooth(state)));
   if (!id.ok()) return state.SkipWithError(id.status().ToString().c_str());
   ResetPeak();
   int moved = 0;
@@ -237,9 +257,9 @@ void BM_Transfer(benchmark::State& state) {
       moved += (*out)[0].row(v).squaredNorm() > 0;
   }
   state.counters["peak_MiB"] = PeakRssMiB();
-  state.counters["frames/s"] = benchmark::Counter(
-      static_cast<double>(frames.size()),
-      benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["frames/s"] =
+      benchmark::Counter(static_cast<double>(frames.size()),
+                         benchmark::Counter::kIsIterationInvariantRate);
   state.counters["moved"] = moved;  // vertices the first shape moves
 }
 
@@ -250,13 +270,23 @@ void BM_Transfer(benchmark::State& state) {
 void Bodies3(benchmark::internal::Benchmark* b) {
   b->DenseRange(0, 2)->MeasureProcessCPUTime()->UseRealTime();
 }
+// The same rows with the fade (0) and the smooth extension (1).
+void Bodies3Extension(benchmark::internal::Benchmark* b) {
+  b->ArgsProduct({{0, 1, 2}, {0, 1}})->MeasureProcessCPUTime()->UseRealTime();
+}
 BENCHMARK(BM_LocateHead)->Apply(Bodies3)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Correspondence)->Apply(Bodies3)->Iterations(2)->Unit(
-    benchmark::kSecond);
-BENCHMARK(BM_RegisterTarget)->Apply(Bodies3)->Iterations(2)->Unit(
-    benchmark::kSecond);
-BENCHMARK(BM_Transfer)->Apply(Bodies3)->Iterations(2)->Unit(
-    benchmark::kSecond);
+BENCHMARK(BM_Correspondence)
+    ->Apply(Bodies3Extension)
+    ->Iterations(2)
+    ->Unit(benchmark::kSecond);
+BENCHMARK(BM_RegisterTarget)
+    ->Apply(Bodies3Extension)
+    ->Iterations(2)
+    ->Unit(benchmark::kSecond);
+BENCHMARK(BM_Transfer)
+    ->Apply(Bodies3Extension)
+    ->Iterations(2)
+    ->Unit(benchmark::kSecond);
 
 }  // namespace
 }  // namespace nfdt

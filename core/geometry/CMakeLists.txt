@@ -4,6 +4,7 @@ add_library(nfdt_geometry
   mesh.cc
   aabb_tree.cc
   correspondence.cc
+  motion_extension.cc
   head_region.cc
   units.cc
   openings.cc

@@ -508,6 +508,12 @@ absl::Status CorrespondenceOptions::Validate() const {
         "correspondence: need part_distance_mm > 0 and 0 <= "
         "full_coverage_mm < zero_coverage_mm (finite)");
   }
+  if (smooth_extension &&
+      (!(still_mm > full_coverage_mm) || !std::isfinite(still_mm))) {
+    return absl::InvalidArgumentError(
+        "correspondence: need full_coverage_mm < still_mm (finite) for the "
+        "smooth extension");
+  }
   if (!(hidden_full_mm >= 0) || !(hidden_zero_mm > hidden_full_mm) ||
       !std::isfinite(hidden_zero_mm)) {
     return absl::InvalidArgumentError(
@@ -539,9 +545,13 @@ std::string CorrespondenceSummary::BriefReport() const {
       absl::StrFormat("; %d of %d parts covered", parts_covered, parts),
       parts_attached > 0 ? absl::StrFormat(", %d attached", parts_attached)
                          : std::string(),
-      absl::StrFormat(" (%d vertices); closest-point distance mean %.3f, max "
-                      "%.3f mm",
-                      covered_vertices, mean_distance_mm, max_distance_mm));
+      absl::StrFormat(" (%d vertices", covered_vertices),
+      extended_vertices > 0
+          ? absl::StrFormat(", %d moved by the smooth extension",
+                            extended_vertices)
+          : std::string(),
+      absl::StrFormat("); closest-point distance mean %.3f, max %.3f mm",
+                      mean_distance_mm, max_distance_mm));
 }
 
 namespace {
@@ -810,6 +820,37 @@ double Coverage(double distance_mm, const CorrespondenceOptions& options) {
   return 1.0 - t * t * (3.0 - 2.0 * t);  // smoothstep down
 }
 
+// CorrespondenceOptions::smooth_extension: the roles of the covered parts'
+// vertices (`aligned`, template millimetres) and their extension. Skin
+// (`skin`, empty: every vertex) within full_coverage_mm of the fitted
+// template is known; skin from still_mm, skin on a border beyond
+// zero_coverage_mm and hidden vertices nothing leads are still; the rest of
+// the skin and every follower is free.
+absl::StatusOr<MotionExtension> ExtendBeyondTheFace(
+    const Positions& aligned, const PolygonFaces& faces,
+    const std::vector<bool>& kept, const std::vector<int>& part,
+    const std::vector<bool>& skin, const std::vector<int>& follows,
+    const CorrespondenceOptions& options, const Correspondence& c) {
+  const int n = static_cast<int>(aligned.rows());
+  const std::vector<bool> border = BorderVertices(n, Edges(faces));
+  std::vector<ExtensionRole> roles(n, ExtensionRole::kOutside);
+  for (int v = 0; v < n; ++v) {
+    if (!kept[part[v]]) continue;
+    const double d = c.distance_mm[v];
+    if (!follows.empty() && follows[v] >= 0) {
+      roles[v] = ExtensionRole::kFree;
+    } else if ((!skin.empty() && !skin[v]) || d >= options.still_mm ||
+               (border[v] && d > options.zero_coverage_mm)) {
+      roles[v] = ExtensionRole::kStill;
+    } else if (d <= options.full_coverage_mm) {
+      roles[v] = ExtensionRole::kKnown;
+    } else {
+      roles[v] = ExtensionRole::kFree;
+    }
+  }
+  return MotionExtension::Build(aligned, faces, roles);
+}
+
 // ComputeCorrespondence on a target as it is (no head search), both meshes
 // and the options validated.
 absl::StatusOr<Correspondence> RegisterAsDelivered(
@@ -981,6 +1022,13 @@ absl::StatusOr<Correspondence> RegisterAsDelivered(
         if (follows[i] >= 0) c.travel.row(i) = c.travel.row(follows[i]);
     }
   }
+  if (options.smooth_extension) {
+    NFDT_ASSIGN_OR_RETURN(
+        c.extension,
+        ExtendBeyondTheFace(aligned, target_neutral.faces, kept, part,
+                            target_skin, follows, options, c));
+    s.extended_vertices = static_cast<int>(c.extension.free_vertices().size());
+  }
   if (!follows.empty()) c.follows = std::move(follows);
   for (int i = 0; i < n; ++i) s.covered_vertices += c.coverage[i] > 0;
   s.mean_distance_mm = c.distance_mm.mean();
@@ -1052,6 +1100,8 @@ Correspondence ForWholeTarget(const Correspondence& inner,
     if (!inner.follows.empty() && inner.follows[k] >= 0)
       c.follows[v] = head.vertices[inner.follows[k]];
   }
+  if (!inner.extension.empty())
+    c.extension = inner.extension.Renumbered(head.vertices, num_vertices);
   return c;
 }
 
@@ -1162,6 +1212,16 @@ std::vector<int> Correspondence::LeadingVertices() const {
     if (covered && !follower) out.push_back(i);
   }
   return out;
+}
+
+absl::Status Correspondence::Complete(Positions* displacements) const {
+  if (displacements->rows() != num_target_vertices()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "correspondence: ", displacements->rows(), " displacements for ",
+        num_target_vertices(), " target vertices"));
+  }
+  if (!extension.empty()) NFDT_RETURN_IF_ERROR(extension.Apply(displacements));
+  return CopyFollowers(displacements);
 }
 
 absl::Status Correspondence::CopyFollowers(Positions* displacements) const {

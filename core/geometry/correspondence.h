@@ -29,6 +29,7 @@
 #include "absl/status/statusor.h"
 #include "core/geometry/head_region.h"
 #include "core/geometry/mesh.h"
+#include "core/geometry/motion_extension.h"
 #include "core/geometry/opening_travel.h"
 #include "core/geometry/openings.h"
 #include "core/geometry/surface_fit.h"
@@ -203,6 +204,21 @@ struct CorrespondenceOptions {
   double part_min_template_fraction = 0.25;
   double full_coverage_mm = 5.0;
   double zero_coverage_mm = 40.0;
+  // How the skin of a covered part beyond the template's face moves (under
+  // the jaw, the neck, the scalp, behind the ears). true: by the smooth
+  // extension (motion_extension.h) of the motion of the skin within
+  // `full_coverage_mm` of the fitted template, held still from `still_mm`
+  // off it and on the part's borders farther than `zero_coverage_mm` (a
+  // neck's cut, a head region's edge), so a jaw's drop carries the skin
+  // under the chin with it and dies out down the neck; what was computed
+  // for that skin is replaced (Correspondence::Complete). false: the
+  // closest point's motion scaled by coverage, fading from full_coverage_mm
+  // to zero_coverage_mm. Either way `coverage` is the fade's, so a model
+  // reads the target the same (its tokens and their weights), and a hidden
+  // vertex follows its skin vertex's motion scaled by their coverages (one
+  // whose skin vertex lies past zero_coverage_mm stays still).
+  bool smooth_extension = true;
+  double still_mm = 80.0;
   absl::Status Validate() const;
 };
 
@@ -217,6 +233,8 @@ struct CorrespondenceSummary {
   int parts_covered = 0;     // of them, taking part
   int parts_attached = 0;    // not covered, moving with the skin they touch
   int covered_vertices = 0;  // target vertices with coverage > 0
+  // Of them, moved by the smooth extension beyond the template's face.
+  int extended_vertices = 0;
   // What the openings search found ("openings: mouth: contact line, 212
   // vertices, ...", with a warning for each the target lacks); empty
   // without it.
@@ -267,20 +285,35 @@ struct Correspondence {
   // follow a skin vertex: they carry its template triangle, and a network
   // sees only the vertices they follow (LeadingVertices, CopyFollowers).
   std::vector<int> follows;
+  // The smooth extension (CorrespondenceOptions::smooth_extension), or
+  // empty: its free vertices (the skin beyond full_coverage_mm of the fitted
+  // template, and the followers) take the extension of the skin within it,
+  // its still ones zero, whatever was computed for them. `coverage` keeps
+  // the fade's values: what a model weighs each vertex of the target by when
+  // it reads it.
+  MotionExtension extension;
 
   // Indices of the target vertices with coverage > 0, ascending (all when
   // coverage is empty).
   std::vector<int> CoveredVertices() const;
   // CoveredVertices() less those that follow another (`follows`): the
-  // vertices whose motion is computed; the rest copy it (CopyFollowers).
+  // vertices whose motion is computed (a network's tokens); Complete() then
+  // sets the rest, and the extension's rows.
   std::vector<int> LeadingVertices() const;
+  // Completes `displacements` (#Vtarget by 3, the target's frame and units,
+  // the rows of LeadingVertices() set as ToTargetDisplacements gives them,
+  // the others zero): the extension's rows (extension.Apply), then the
+  // followers' (CopyFollowers). INVALID_ARGUMENT on a row count other than
+  // #Vtarget.
+  absl::Status Complete(Positions* displacements) const;
   // Sets each follower's row of `displacements` (#Vtarget by 3, the
   // target's frame and units, scaled by coverage as ToTargetDisplacements
   // gives them) to its leader's, rescaled from the leader's coverage to its
   // own. INVALID_ARGUMENT on a row count other than #Vtarget.
   absl::Status CopyFollowers(Positions* displacements) const;
   // The correspondence of the target vertices `rows` only (indices into
-  // this one's; the same template, alignment and placement; no `follows`),
+  // this one's; the same template, alignment and placement; no `follows`,
+  // no extension),
   // e.g. of LeadingVertices().
   Correspondence Rows(const std::vector<int>& rows) const;
   // Template-frame displacements (#Vtarget by 3, template millimetres) into

@@ -75,10 +75,13 @@ absl::StatusOr<std::vector<Positions>> DeltaTransfer(
         "delta transfer: target neutral has a non-finite coordinate");
   }
   NFDT_RETURN_IF_ERROR(CheckFrames(template_neutral, template_frames));
-  // Only the vertices the template covers move (a body below a head does
-  // not): the others are the neutral, with no work per frame.
-  const std::vector<int> moving = correspondence.CoveredVertices();
+  // The leading vertices take the template's motion at their points; the
+  // rest of the covered ones are completed from them, and the vertices the
+  // template does not cover (a body below a head) are the neutral.
+  const std::vector<int> moving = correspondence.LeadingVertices();
   const Correspondence at_moving = correspondence.Rows(moving);
+  const bool complete =
+      !correspondence.follows.empty() || !correspondence.extension.empty();
   std::vector<Positions> out(template_frames.size());
   std::vector<absl::Status> status(template_frames.size());
   ParallelFor(0, static_cast<int>(template_frames.size()), [&](int f) {
@@ -94,8 +97,16 @@ absl::StatusOr<std::vector<Positions>> DeltaTransfer(
       return;
     }
     out[f] = target_neutral;
+    if (!complete) {
+      for (size_t k = 0; k < moving.size(); ++k)
+        out[f].row(moving[k]) += moved->row(static_cast<Eigen::Index>(k));
+      return;
+    }
+    Positions all = Positions::Zero(target_neutral.rows(), 3);
     for (size_t k = 0; k < moving.size(); ++k)
-      out[f].row(moving[k]) += moved->row(static_cast<Eigen::Index>(k));
+      all.row(moving[k]) = moved->row(static_cast<Eigen::Index>(k));
+    status[f] = correspondence.Complete(&all);
+    out[f] += all;
   });
   for (const absl::Status& s : status) NFDT_RETURN_IF_ERROR(s);
   return out;

@@ -25,7 +25,10 @@ absl::StatusOr<std::vector<Positions>> DeltaTransfer(
 // the target's corresponding surface points and carried back from the
 // template frame into the target's (Correspondence::ToTargetDisplacements:
 // rotation undone, millimetres into the target's units, parts the template
-// does not cover left still; the face's proportions are not applied).
+// does not cover left still; the face's proportions are not applied), and
+// the rest of the covered vertices completed from them
+// (Correspondence::Complete: the smooth extension beyond the template's
+// face, the followers).
 // target_neutral: #Vtarget by 3, matching correspondence.num_target_vertices.
 absl::StatusOr<std::vector<Positions>> DeltaTransfer(
     const Correspondence& correspondence, const Positions& template_neutral,

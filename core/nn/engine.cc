@@ -135,6 +135,7 @@ class TorchEngine : public Engine {
       options.head.up = target_options.up;
       options.head.front = target_options.front;
       options.travel.eyes = target_options.lid_travel;
+      options.smooth_extension = target_options.smooth_extension;
       CorrespondenceSummary summary;
       NFDT_ASSIGN_OR_RETURN(
           Correspondence correspondence,
@@ -142,7 +143,7 @@ class TorchEngine : public Engine {
       target->report = summary.BriefReport();
       target->tokens = correspondence.LeadingVertices();
       target->at_tokens = correspondence.Rows(target->tokens);
-      if (!correspondence.follows.empty())
+      if (!correspondence.follows.empty() || !correspondence.extension.empty())
         target->followers = std::move(correspondence);
       NFDT_ASSIGN_OR_RETURN(
           target->template_at_tokens,
@@ -172,7 +173,8 @@ class TorchEngine : public Engine {
                     target->template_at_tokens.size() * 8 +
                     target->at_tokens.barycentric.size() * 12 +
                     target->tokens.size() * 4 + target->prior_maps.size() * 4 +
-                    target->followers.num_target_vertices() * 128;
+                    target->followers.num_target_vertices() * 128 +
+                    target->followers.extension.bytes();
     std::lock_guard<std::mutex> lock(mutex_);
     if (Touch(id) == nullptr) {
       lru_.push_front(id);
@@ -334,7 +336,7 @@ class TorchEngine : public Engine {
     Positions all = Positions::Zero(target.neutral.num_vertices(), 3);
     for (int k = 0; k < nt; ++k) all.row(target.tokens[k]) = moved.row(k);
     if (target.followers.num_target_vertices() > 0)
-      NFDT_RETURN_IF_ERROR(target.followers.CopyFollowers(&all));
+      NFDT_RETURN_IF_ERROR(target.followers.Complete(&all));
     return all;
   }
 
@@ -478,6 +480,12 @@ std::string Engine::TargetId(const Mesh& neutral,
     Hasher h;
     h.AddValue(key);
     h.AddValue(options.lid_travel);
+    key = h.digest();
+  }
+  if (!options.smooth_extension) {
+    Hasher h;
+    h.AddValue(key);
+    h.Add("fade beyond the face");
     key = h.digest();
   }
   return HashToHex(key);

@@ -72,6 +72,10 @@ struct TargetOptions {
   // Scale the lids' travel to the target's eye opening
   // (OpeningTravelOptions::eyes, core/geometry/opening_travel.h).
   bool lid_travel = true;
+  // Move the skin beyond the template's face by the smooth extension of the
+  // face's motion (CorrespondenceOptions::smooth_extension); false: fade
+  // the closest points' motion out.
+  bool smooth_extension = true;
 };
 
 // One frame of a call that may mix targets (Engine::TransferBatch).

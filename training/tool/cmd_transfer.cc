@@ -22,7 +22,8 @@ struct EngineFlags {
   std::string model, target, device = "cpu", units = "auto", up = "auto",
                              front = "auto", method = "nfdt";
   int threads = 0;
-  bool keep_pose = false, map_template = false, lid_travel = true;
+  bool keep_pose = false, map_template = false, lid_travel = true,
+       smooth_extension = true;
   void Add(FlagSet& flags) {
     flags.String("model", &model, "model file (nfdt train)", true);
     flags.String("target", &target, "target neutral mesh (any topology)", true);
@@ -48,6 +49,12 @@ struct EngineFlags {
                "scale the lids' travel to the target's eye opening (the gap "
                "between its lids' front edges against the template's); "
                "--lid-travel=false moves them by the template's millimetres");
+    flags.Bool("smooth-extension", &smooth_extension,
+               "move the target's skin beyond the template's face (under the "
+               "jaw, the neck, the scalp) by the smooth extension of the "
+               "face's motion, still from 80 mm off it; "
+               "--smooth-extension=false fades the motion out from 5 to 40 "
+               "mm instead");
     flags.Bool("map-template", &map_template,
                "frames authored against another neutral of the model's "
                "topology: move them onto the model's template (frame - given "
@@ -94,6 +101,7 @@ absl::StatusOr<TargetOptions> ReadTargetFlags(const EngineFlags& f) {
   to.up = *up;
   to.front = *front;
   to.lid_travel = f.lid_travel;
+  to.smooth_extension = f.smooth_extension;
   return to;
 }
 
