@@ -1143,6 +1143,25 @@ absl::StatusOr<Correspondence> ComputeCorrespondence(
   if (target_neutral.num_vertices() == 0) {
     return absl::InvalidArgumentError("target neutral: no vertices");
   }
+  if (options.float32_target) {
+    const Positions rounded =
+        target_neutral.positions.cast<float>().cast<double>();
+    if (rounded != target_neutral.positions) {
+      if (const auto [v, axis] = FindNonFinite(rounded); v >= 0) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("target neutral: vertex ", v,
+                         " has a coordinate beyond float32's "
+                         "range (axis ",
+                         axis, ")"));
+      }
+      Mesh at_float32 = target_neutral;
+      at_float32.positions = rounded;
+      CorrespondenceOptions as_given = options;
+      as_given.float32_target = false;
+      return ComputeCorrespondence(template_neutral, at_float32, as_given,
+                                   summary);
+    }
+  }
   if (!options.align || options.keep_pose || !options.locate_head ||
       target_neutral.num_faces() == 0) {
     return RegisterAsDelivered(template_neutral, target_neutral, options,

@@ -219,6 +219,14 @@ struct CorrespondenceOptions {
   // whose skin vertex lies past zero_coverage_mm stays still).
   bool smooth_extension = true;
   double still_mm = 80.0;
+  // Register the target at float32 precision (its coordinates rounded to
+  // the nearest float, in its own units), as DCCs, mesh files written from
+  // them and the wire (Draco) store it: a re-export of the same mesh, or the
+  // same mesh sent by nfdt-client, then registers bit for bit as the file
+  // does. The registration moves by up to a couple of millimetres with
+  // imperceptible changes of its input (core/geometry/README.md); this
+  // removes the ones rounding makes, not the others. false: as given.
+  bool float32_target = true;
   absl::Status Validate() const;
 };
 

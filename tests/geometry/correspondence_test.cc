@@ -6,6 +6,7 @@
 #include <random>
 
 #include "core/geometry/aabb_tree.h"
+#include "tests/geometry/shared_heads.h"
 #include "tests/geometry/test_meshes.h"
 #include "tests/testing/status_matchers.h"
 #include "tests/testing/test_meshes.h"
@@ -297,13 +298,50 @@ TEST(CorrespondenceTest, AStudioHeadInCentimetresMapsItsFaceAndLeavesTheRest) {
   EXPECT_EQ(c3.placement.scale, 1.0);
   EXPECT_EQ(c3.placement.rotation, Eigen::Matrix3d::Identity());
   EXPECT_EQ(c3.triangle, c.triangle);
-  EXPECT_THAT(ParseUnits("feet"), StatusIs(absl::StatusCode::kInvalidArgument,
-                                           HasSubstr("auto, mm, cm, dm, in, m")));
+  EXPECT_THAT(ParseUnits("feet"),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("auto, mm, cm, dm, in, m")));
   ASSERT_OK_AND_ASSIGN(double inch, ParseUnits("in"));
   EXPECT_EQ(inch, kInch);
   ASSERT_OK_AND_ASSIGN(double decimetre, ParseUnits("dm"));
   EXPECT_EQ(decimetre, kDecimetre);
   EXPECT_EQ(UnitsName(kDecimetre), "dm");
+}
+
+// A target and its float32 re-export (every coordinate rounded to the
+// nearest float, as a DCC or the wire stores it) register bit for bit the
+// same: the target is registered at float32 precision. Registered as given
+// (float32_target false), the two differ.
+TEST(CorrespondenceTest, AFloat32ReexportRegistersBitForBitTheSame) {
+  const testing::Faces faces;
+  const Rig rig = faces.TemplateRig();
+  const synth::FaceModel person(synth::SampleIdentity(77),
+                                faces.irregular.samples);
+  Mesh target = synth::MakeMesh(faces.irregular, person.neutral());
+  Similarity pose;  // millimetres -> a head delivered in centimetres, turned
+  pose.scale = 0.1;
+  pose.rotation = RotationXYZ(0.03, -0.11, 0.02);
+  pose.translation << 0.31, 17.2, -4.7;
+  target.positions = pose.Apply(target.positions);
+  Mesh reexport = target;
+  reexport.positions = target.positions.cast<float>().cast<double>();
+  ASSERT_NE(reexport.positions, target.positions);
+  const auto same = [](const Correspondence& a, const Correspondence& b) {
+    return a.triangle == b.triangle && a.barycentric == b.barycentric &&
+           a.coverage == b.coverage && a.travel == b.travel &&
+           a.target_to_template.rotation == b.target_to_template.rotation &&
+           a.target_to_template.translation == b.target_to_template.translation;
+  };
+  for (const bool float32 : {true, false}) {
+    CorrespondenceOptions options;
+    options.float32_target = float32;
+    ASSERT_OK_AND_ASSIGN(const Correspondence a,
+                         ComputeCorrespondence(rig.neutral, target, options));
+    ASSERT_OK_AND_ASSIGN(const Correspondence b,
+                         ComputeCorrespondence(rig.neutral, reexport, options));
+    EXPECT_EQ(same(a, b), float32) << "float32_target " << float32;
+    EXPECT_EQ(a.target_unit_mm, kCentimetre);
+  }
 }
 
 TEST(CorrespondenceTest, LipsOfAClosedSlitFollowTheirOwnSide) {

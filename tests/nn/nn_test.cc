@@ -935,12 +935,19 @@ TEST_F(EngineTest, IdentityPriorIsTheUntrainedPredictionOnAnyTopology) {
   ASSERT_OK_AND_ASSIGN(auto engine, Engine::Load(path, {}));
 
   // A new person between the training bumps, on the template's topology and
-  // on a finer grid: the untrained model moves them at their own gain.
+  // on a finer grid: the untrained model moves them at their own gain. The
+  // finer grid is registered in the template's frame (keep_pose): a bumpy
+  // patch gives the alignment little to hold on to, so where it ends moves
+  // with the rounding of the input (0.71 mm of the prior's error here as
+  // given, 1.66 at float32), and this is about the prior.
   const double bump = 14;
   const Positions frame = rig_.shapes[0].positions;  // Expression(, 5)
+  TargetOptions in_place;
+  in_place.keep_pose = true;
   for (int n : {8, 13}) {
     const Mesh target = GridPatch(n, bump);
-    ASSERT_OK_AND_ASSIGN(std::string id, engine->RegisterTarget(target));
+    ASSERT_OK_AND_ASSIGN(std::string id,
+                         engine->RegisterTarget(target, in_place));
     ASSERT_OK_AND_ASSIGN(auto out, engine->Transfer(id, {frame}));
     const Positions truth = Expression(target.positions, 5) * BumpGain(bump);
     const double error = (out[0] - truth).rowwise().norm().mean();
