@@ -1,5 +1,6 @@
 #include "core/nn/engine.h"
 
+#include <algorithm>
 #include <cmath>
 #include <list>
 #include <mutex>
@@ -7,6 +8,7 @@
 #include <unordered_map>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "core/base/hash.h"
 #include "core/base/host_memory.h"
 #include "core/base/status_macros.h"
@@ -29,6 +31,11 @@ absl::Status EngineOptions::Validate() const {
 }
 
 namespace {
+
+// The prior on TargetOptions::prior_placement's shift, millimetres per axis
+// (IdentityPrior::FitShift): chosen on the validation people's body cases
+// among 0.25, 0.5, 1, 2, 4 and none (core/nn/README.md).
+constexpr double kPlacementShiftSdMm = 1.0;
 
 using nn::FeaturesF;
 
@@ -153,6 +160,10 @@ class TorchEngine : public Engine {
         placed.row(static_cast<Eigen::Index>(k)) =
             neutral.positions.row(target->tokens[k]);
       placed = correspondence.placement.Apply(placed);
+      if (model_.config.identity_prior > 0 && !target_options.keep_pose &&
+          target_options.prior_placement) {
+        NFDT_RETURN_IF_ERROR(RefinePlacement(&placed, target.get()));
+      }
     }
     if (model_.config.identity_prior > 0) {
       NFDT_RETURN_IF_ERROR(PriorMaps(placed, target.get()));
@@ -344,6 +355,26 @@ class TorchEngine : public Engine {
   // (`placed`, #tokens by 3 mm): its code from its offsets to the template,
   // directly on the template's topology, by least squares through the
   // correspondence on another.
+  // TargetOptions::prior_placement: a delivered target of another topology
+  // shifted where the prior's model of neutrals puts it
+  // (IdentityPrior::FitShift): `placed` and the way its displacements go
+  // back (a translation: only the former); the report says by how much.
+  absl::Status RefinePlacement(Positions* placed, Target* target) {
+    NFDT_ASSIGN_OR_RETURN(
+        const Eigen::RowVector3d shift,
+        model_.prior.FitShift(target->at_tokens,
+                              *placed - target->template_at_tokens,
+                              model_.template_rig.neutral.positions,
+                              kPlacementShiftSdMm, nullptr));
+    placed->rowwise() += shift;
+    target->at_tokens.placement.translation += shift;
+    target->report += absl::StrFormat(
+        "; placement shifted by the identity prior: %.2f mm (%.2f, %.2f, "
+        "%.2f)",
+        shift.norm(), shift[0], shift[1], shift[2]);
+    return absl::OkStatus();
+  }
+
   absl::Status PriorMaps(const Positions& placed, Target* target) {
     const nn::IdentityPrior& prior = model_.prior;
     const Positions offsets = placed - target->template_at_tokens;
@@ -486,6 +517,12 @@ std::string Engine::TargetId(const Mesh& neutral,
     Hasher h;
     h.AddValue(key);
     h.Add("fade beyond the face");
+    key = h.digest();
+  }
+  if (!options.prior_placement) {
+    Hasher h;
+    h.AddValue(key);
+    h.Add("placement as aligned");
     key = h.digest();
   }
   return HashToHex(key);

@@ -8,6 +8,7 @@
 #include "Eigen/Eigenvalues"
 #include "absl/strings/str_cat.h"
 #include "core/base/parallel.h"
+#include "core/base/status_macros.h"
 
 namespace nfdt::nn {
 
@@ -52,24 +53,25 @@ Eigen::VectorXf IdentityPrior::Code(const PositionsF& offsets) const {
   return ((directions * (o - mean)).array() / sd.array()).matrix();
 }
 
-absl::StatusOr<Eigen::VectorXf> IdentityPrior::CodeThrough(
-    const Correspondence& c, const Positions& offsets,
-    const Positions& template_neutral) const {
+namespace {
+
+// CodeThrough's equations: one per token, its offset along the template's
+// normal there against the components' (e: #tokens by K, b: #tokens), each
+// weighted by the square root of the token's coverage; `weighted_normals`
+// (#tokens by 3) gets that weight times the normal (a shift t of the tokens
+// adds weighted_normals * t to b).
+void NormalOffsetEquations(const IdentityPrior& prior, const Correspondence& c,
+                           const Positions& offsets,
+                           const Positions& template_neutral,
+                           Eigen::MatrixXd* e, Eigen::VectorXd* b,
+                           Positions* weighted_normals) {
   const int n = c.num_target_vertices();
-  if (offsets.rows() != n)
-    return absl::InvalidArgumentError(
-        absl::StrCat("identity prior: ", offsets.rows(), " offsets for ", n,
-                     " corresponding vertices"));
-  if (template_neutral.rows() * 3 != mean.size())
-    return absl::InvalidArgumentError(absl::StrCat(
-        "identity prior: a template neutral of ", template_neutral.rows(),
-        " vertices, the prior has ", mean.size() / 3));
-  const int k = rank();
-  // One equation per token: the offset along the template's normal there.
+  const int k = prior.rank();
   const Positions normals =
       VertexNormals(template_neutral, c.template_triangles);
-  Eigen::MatrixXd e = Eigen::MatrixXd::Zero(n, k);
-  Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
+  *e = Eigen::MatrixXd::Zero(n, k);
+  *b = Eigen::VectorXd::Zero(n);
+  *weighted_normals = Positions::Zero(n, 3);
   for (int j = 0; j < n; ++j) {
     Eigen::Vector3d normal = Eigen::Vector3d::Zero();
     for (int corner = 0; corner < 3; ++corner)
@@ -84,33 +86,110 @@ absl::StatusOr<Eigen::VectorXf> IdentityPrior::CodeThrough(
       const int vertex = c.template_triangles(c.triangle[j], corner);
       const double weight = w * c.barycentric(j, corner);
       for (int a = 0; a < 3; ++a) {
-        m += weight * normal[a] * mean[3 * vertex + a];
-        e.row(j) += weight * normal[a] *
-                    directions.col(3 * vertex + a)
-                        .cast<double>()
-                        .cwiseProduct(sd.cast<double>())
-                        .transpose();
+        m += weight * normal[a] * prior.mean[3 * vertex + a];
+        e->row(j) += weight * normal[a] *
+                     prior.directions.col(3 * vertex + a)
+                         .cast<double>()
+                         .cwiseProduct(prior.sd.cast<double>())
+                         .transpose();
       }
     }
-    b[j] = w * normal.dot(offsets.row(j).transpose()) - m;
+    (*b)[j] = w * normal.dot(offsets.row(j).transpose()) - m;
+    weighted_normals->row(j) = w * normal.transpose();
   }
+}
+
+// Least squares of e x = b against the prior x_0..k-1 ~ N(0, 1) (the
+// unknowns past k, a shift, free), the noise taken from a first fit's
+// residual: correspondence errors are smooth over the face, not independent
+// per token, so the first fit's residual energy is weighed as that of k
+// independent numbers (its variance per token times n / k), which shrinks
+// the components the correspondence cannot resolve.
+Eigen::VectorXd SolveCode(const Eigen::MatrixXd& e, const Eigen::VectorXd& b,
+                          int k, double residual_mm2,
+                          double extra_variance = 0) {
+  const Eigen::Index n = e.rows(), unknowns = e.cols();
   const Eigen::MatrixXd normal_eq = e.transpose() * e;
   const Eigen::VectorXd rhs = e.transpose() * b;
+  const double free_damping = 1e-9 * (normal_eq.trace() / unknowns + 1e-12);
   auto solve = [&](double lambda) -> Eigen::VectorXd {
     Eigen::MatrixXd a = normal_eq;
-    a.diagonal().array() += lambda;
+    a.diagonal().head(k).array() += lambda;
+    a.diagonal().tail(unknowns - k).array() +=
+        extra_variance > 0 ? lambda / extra_variance : free_damping;
     return a.llt().solve(rhs);
   };
-  Eigen::VectorXd z = solve(residual_mm2);
-  if (n > k) {
-    // Correspondence errors are smooth over the face, not independent per
-    // token: the first fit's residual energy is weighed as that of k
-    // independent numbers (its variance per token times n / k), which
-    // shrinks the components the correspondence cannot resolve.
-    const double per_token = (e * z - b).squaredNorm() / n;
-    z = solve(std::max<double>(residual_mm2, per_token * n / k));
+  Eigen::VectorXd x = solve(residual_mm2);
+  if (n > unknowns) {
+    const double per_token = (e * x - b).squaredNorm() / n;
+    x = solve(std::max<double>(residual_mm2, per_token * n / k));
   }
-  return z.cast<float>();
+  return x;
+}
+
+absl::Status CheckCodeInput(const IdentityPrior& prior, const Correspondence& c,
+                            const Positions& offsets,
+                            const Positions& template_neutral) {
+  const int n = c.num_target_vertices();
+  if (offsets.rows() != n)
+    return absl::InvalidArgumentError(
+        absl::StrCat("identity prior: ", offsets.rows(), " offsets for ", n,
+                     " corresponding vertices"));
+  if (template_neutral.rows() * 3 != prior.mean.size())
+    return absl::InvalidArgumentError(absl::StrCat(
+        "identity prior: a template neutral of ", template_neutral.rows(),
+        " vertices, the prior has ", prior.mean.size() / 3));
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<Eigen::VectorXf> IdentityPrior::CodeThrough(
+    const Correspondence& c, const Positions& offsets,
+    const Positions& template_neutral) const {
+  NFDT_RETURN_IF_ERROR(CheckCodeInput(*this, c, offsets, template_neutral));
+  Eigen::MatrixXd e;
+  Eigen::VectorXd b;
+  Positions weighted_normals;
+  NormalOffsetEquations(*this, c, offsets, template_neutral, &e, &b,
+                        &weighted_normals);
+  return SolveCode(e, b, rank(), residual_mm2).cast<float>();
+}
+
+absl::StatusOr<Eigen::RowVector3d> IdentityPrior::FitShift(
+    const Correspondence& c, const Positions& offsets,
+    const Positions& template_neutral, double shift_sd_mm,
+    Eigen::VectorXf* code) const {
+  NFDT_RETURN_IF_ERROR(CheckCodeInput(*this, c, offsets, template_neutral));
+  if (!(shift_sd_mm >= 0) || !std::isfinite(shift_sd_mm))
+    return absl::InvalidArgumentError(
+        "identity prior: the shift's standard deviation must be finite and "
+        ">= 0");
+  Eigen::MatrixXd e;
+  Eigen::VectorXd b;
+  Positions weighted_normals;
+  NormalOffsetEquations(*this, c, offsets, template_neutral, &e, &b,
+                        &weighted_normals);
+  // Only the tokens the template covers fully take part: past its face (a
+  // real head's neck, scalp and ears, where coverage fades) the offsets
+  // along the template's normals are tens of millimetres and say nothing
+  // of where the face stands.
+  if (c.coverage.size() == e.rows()) {
+    for (Eigen::Index j = 0; j < e.rows(); ++j) {
+      if (c.coverage[j] >= 1) continue;
+      e.row(j).setZero();
+      b[j] = 0;
+      weighted_normals.row(j).setZero();
+    }
+  }
+  const int k = rank();
+  Eigen::MatrixXd joint(e.rows(), k + 3);
+  joint.leftCols(k) = e;
+  joint.rightCols(3) = -weighted_normals;
+  const Eigen::VectorXd x =
+      SolveCode(joint, b, k, residual_mm2, shift_sd_mm * shift_sd_mm);
+  if (code != nullptr) *code = x.head(k).cast<float>();
+  return Eigen::RowVector3d(x.tail<3>().transpose());
 }
 
 VertexMaps IdentityPrior::Maps(const Eigen::VectorXf& code) const {

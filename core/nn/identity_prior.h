@@ -107,6 +107,25 @@ struct IdentityPrior {
   absl::StatusOr<Eigen::VectorXf> CodeThrough(
       const Correspondence& correspondence, const Positions& offsets,
       const Positions& template_neutral) const;
+  // A delivered target's placement refined against the prior's model of
+  // neutrals: the shift t (template frame, millimetres) and the code z
+  // fitted together, as CodeThrough fits z alone, to `offsets` + t (the
+  // target's tokens placed in the template frame less the template there,
+  // #tokens by 3 mm): the offsets along the template's normal that the model
+  // puts there for z, z against N(0, 1), t against N(0, shift_sd_mm^2) per
+  // axis (0: t free), over the tokens of coverage 1 (the template's face,
+  // not a real head's neck or scalp past it). The alignment of two
+  // different faces leaves the target shifted by a millimetre or so from
+  // where every training person stood; the shift puts it back. A head far
+  // from the people the prior was fitted on (a real one, for a prior of the
+  // synthetic world) asks for tens of millimetres when t is free: the prior
+  // on t keeps it to what a misplacement is. Returns t (the tokens go to
+  // placed + t); `code` gets z when given. INVALID_ARGUMENT on mismatched
+  // rows or a negative shift_sd_mm.
+  absl::StatusOr<Eigen::RowVector3d> FitShift(
+      const Correspondence& correspondence, const Positions& offsets,
+      const Positions& template_neutral, double shift_sd_mm,
+      Eigen::VectorXf* code) const;
   // A_v(z) at every template vertex, #V by 9.
   VertexMaps Maps(const Eigen::VectorXf& code) const;
 

@@ -88,17 +88,23 @@ void MakePeople(const Mesh& tmpl, int count, int per_person, People* out) {
         {s / per_person, &out->sides[s], &out->expressions[s]});
 }
 
-TEST(IdentityPriorTest, FitRecoversAMapLinearInTheNeutralsComponents) {
-  const Mesh tmpl = GridPatch(7);
-  People people;
-  MakePeople(tmpl, 12, 8, &people);
+// The prior of 12 people (8 samples each) on `tmpl`, rank 2.
+absl::StatusOr<IdentityPrior> TwelvePeoplesPrior(
+    const Mesh& tmpl, People* people, IdentityPriorSummary* summary) {
+  MakePeople(tmpl, 12, 8, people);
   IdentityPriorOptions o;
   o.rank = 2;
   o.ridge_mm2 = 1e-9;
   o.threads = 1;
+  return IdentityPrior::Fit(people->data, o, summary);
+}
+
+TEST(IdentityPriorTest, FitRecoversAMapLinearInTheNeutralsComponents) {
+  const Mesh tmpl = GridPatch(7);
+  People people;
   IdentityPriorSummary summary;
   ASSERT_OK_AND_ASSIGN(IdentityPrior prior,
-                       IdentityPrior::Fit(people.data, o, &summary));
+                       TwelvePeoplesPrior(tmpl, &people, &summary));
   std::printf(
       "fit: %.6f of the variance, training error %.2g mm against delta "
       "transfer's %.3f mm, %.3fs\n",
@@ -145,6 +151,61 @@ TEST(IdentityPriorTest, FitRecoversAMapLinearInTheNeutralsComponents) {
   EXPECT_THAT(prior.CodeThrough(corr, other_offsets.topRows(5), tmpl.positions),
               StatusIs(absl::StatusCode::kInvalidArgument,
                        HasSubstr("5 offsets for 144")));
+}
+
+// A new person delivered shifted from where the training people stood (as
+// the alignment of two different faces leaves one): the shift fitted with
+// the code puts them back, and the code is the one of their unshifted
+// neutral, where the code alone reads part of the shift as identity.
+TEST(IdentityPriorTest, FitShiftPutsBackAShiftedPerson) {
+  const Mesh tmpl = GridPatch(7);
+  People people;
+  ASSERT_OK_AND_ASSIGN(IdentityPrior prior,
+                       TwelvePeoplesPrior(tmpl, &people, nullptr));
+  const Eigen::Vector2d c(0.35, -0.6);
+  const Mesh other = GridPatch(12);
+  ASSERT_OK_AND_ASSIGN(Correspondence corr,
+                       ComputeCorrespondence(tmpl, other, {}));
+  Positions offsets(other.num_vertices(), 3);
+  for (int v = 0; v < other.num_vertices(); ++v)
+    offsets.row(v) = Offset(other.positions.row(v), c);
+  ASSERT_OK_AND_ASSIGN(const Eigen::VectorXf in_place,
+                       prior.CodeThrough(corr, offsets, tmpl.positions));
+  const Eigen::RowVector3d shift(0.4, -0.3, 1.5);
+  const Positions shifted = offsets.rowwise() + shift;
+  ASSERT_OK_AND_ASSIGN(const Eigen::VectorXf naive,
+                       prior.CodeThrough(corr, shifted, tmpl.positions));
+  Eigen::VectorXf fitted;
+  ASSERT_OK_AND_ASSIGN(const Eigen::RowVector3d back,
+                       prior.FitShift(corr, shifted, tmpl.positions,
+                                      /*shift_sd_mm=*/0, &fitted));
+  std::printf(
+      "shift (%.3f, %.3f, %.3f) mm put back by (%.3f, %.3f, %.3f); code in "
+      "place (%.4f, %.4f), shifted (%.4f, %.4f), with the shift fitted "
+      "(%.4f, %.4f)\n",
+      shift[0], shift[1], shift[2], back[0], back[1], back[2], in_place[0],
+      in_place[1], naive[0], naive[1], fitted[0], fitted[1]);
+  // Measured: put back within 0.06 mm, the code within 0.023 of the one in
+  // place, the code alone 0.81 off.
+  EXPECT_LT((back + shift).norm(), 0.1);
+  EXPECT_LT((fitted - in_place).cwiseAbs().maxCoeff(), 0.05);
+  EXPECT_GT((naive - in_place).cwiseAbs().maxCoeff(), 0.3);
+  // With a prior on the shift much narrower than the fit's noise allows
+  // (the noise here is tiny: the people are exactly the prior's), it is
+  // held near zero.
+  ASSERT_OK_AND_ASSIGN(
+      const Eigen::RowVector3d held,
+      prior.FitShift(corr, shifted, tmpl.positions, 1e-5, nullptr));
+  std::printf("with a prior of 1e-5 mm on the shift: %.4f mm\n", held.norm());
+  EXPECT_LT(held.norm(), 0.5 * shift.norm());
+  EXPECT_THAT(prior.FitShift(corr, shifted, tmpl.positions, -1, nullptr)
+                  .status()
+                  .code(),
+              absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(
+      prior.FitShift(corr, shifted.topRows(3), tmpl.positions, 0, nullptr),
+      StatusIs(absl::StatusCode::kInvalidArgument,
+               HasSubstr("3 offsets for 144")));
 }
 
 TEST(IdentityPriorTest, BadDataAndBadPartsAreClearErrors) {

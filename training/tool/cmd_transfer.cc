@@ -23,7 +23,7 @@ struct EngineFlags {
                              front = "auto", method = "nfdt";
   int threads = 0;
   bool keep_pose = false, map_template = false, lid_travel = true,
-       smooth_extension = true;
+       smooth_extension = true, prior_placement = true;
   void Add(FlagSet& flags) {
     flags.String("model", &model, "model file (nfdt train)", true);
     flags.String("target", &target, "target neutral mesh (any topology)", true);
@@ -55,6 +55,11 @@ struct EngineFlags {
                "face's motion, still from 80 mm off it; "
                "--smooth-extension=false fades the motion out from 5 to 40 "
                "mm instead");
+    flags.Bool("prior-placement", &prior_placement,
+               "with a model that has an identity prior: shift the target "
+               "(another topology) where the prior's model of neutrals puts "
+               "it before the model reads it; --prior-placement=false keeps "
+               "the alignment's placement");
     flags.Bool("map-template", &map_template,
                "frames authored against another neutral of the model's "
                "topology: move them onto the model's template (frame - given "
@@ -102,6 +107,7 @@ absl::StatusOr<TargetOptions> ReadTargetFlags(const EngineFlags& f) {
   to.front = *front;
   to.lid_travel = f.lid_travel;
   to.smooth_extension = f.smooth_extension;
+  to.prior_placement = f.prior_placement;
   return to;
 }
 
