@@ -1,6 +1,5 @@
 #include "core/nn/engine.h"
 
-#include <algorithm>
 #include <cmath>
 #include <list>
 #include <mutex>
@@ -351,10 +350,6 @@ class TorchEngine : public Engine {
     return all;
   }
 
-  // Target::prior_maps from the target's tokens in the template frame
-  // (`placed`, #tokens by 3 mm): its code from its offsets to the template,
-  // directly on the template's topology, by least squares through the
-  // correspondence on another.
   // TargetOptions::prior_placement: a delivered target of another topology
   // shifted where the prior's model of neutrals puts it
   // (IdentityPrior::FitShift): `placed` and the way its displacements go
@@ -375,6 +370,10 @@ class TorchEngine : public Engine {
     return absl::OkStatus();
   }
 
+  // Target::prior_maps from the target's tokens in the template frame
+  // (`placed`, #tokens by 3 mm): its code from its offsets to the template,
+  // directly on the template's topology, by least squares through the
+  // correspondence on another.
   absl::Status PriorMaps(const Positions& placed, Target* target) {
     const nn::IdentityPrior& prior = model_.prior;
     const Positions offsets = placed - target->template_at_tokens;
