@@ -821,18 +821,18 @@ double Coverage(double distance_mm, const CorrespondenceOptions& options) {
 }
 
 // CorrespondenceOptions::smooth_extension: the roles of the covered parts'
-// vertices (`aligned`, template millimetres) and their extension. Skin
-// (`skin`, empty: every vertex) within full_coverage_mm of the fitted
-// template is known; skin from still_mm, skin on a border beyond
-// zero_coverage_mm and hidden vertices nothing leads are still; the rest of
-// the skin and every follower is free.
+// vertices (`aligned`, template millimetres; `border`: the mesh's border
+// vertices) and their extension. Skin (`skin`, empty: every vertex) within
+// full_coverage_mm of the fitted template is known; skin from still_mm,
+// skin on a border beyond zero_coverage_mm and hidden vertices nothing
+// leads are still; the rest of the skin and every follower is free.
 absl::StatusOr<MotionExtension> ExtendBeyondTheFace(
     const Positions& aligned, const PolygonFaces& faces,
-    const std::vector<bool>& kept, const std::vector<int>& part,
-    const std::vector<bool>& skin, const std::vector<int>& follows,
-    const CorrespondenceOptions& options, const Correspondence& c) {
+    const std::vector<bool>& border, const std::vector<bool>& kept,
+    const std::vector<int>& part, const std::vector<bool>& skin,
+    const std::vector<int>& follows, const CorrespondenceOptions& options,
+    const Correspondence& c) {
   const int n = static_cast<int>(aligned.rows());
-  const std::vector<bool> border = BorderVertices(n, Edges(faces));
   std::vector<ExtensionRole> roles(n, ExtensionRole::kOutside);
   for (int v = 0; v < n; ++v) {
     if (!kept[part[v]]) continue;
@@ -1025,7 +1025,7 @@ absl::StatusOr<Correspondence> RegisterAsDelivered(
   if (options.smooth_extension) {
     NFDT_ASSIGN_OR_RETURN(
         c.extension,
-        ExtendBeyondTheFace(aligned, target_neutral.faces, kept, part,
+        ExtendBeyondTheFace(aligned, target_neutral.faces, border, kept, part,
                             target_skin, follows, options, c));
     s.extended_vertices = static_cast<int>(c.extension.free_vertices().size());
   }

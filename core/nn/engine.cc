@@ -512,18 +512,15 @@ std::string Engine::TargetId(const Mesh& neutral,
     h.AddValue(options.lid_travel);
     key = h.digest();
   }
-  if (!options.smooth_extension) {
+  // An option off by default goes into the id by a word of its own.
+  const auto mark = [&key](const char* word) {
     Hasher h;
     h.AddValue(key);
-    h.Add("fade beyond the face");
+    h.Add(word);
     key = h.digest();
-  }
-  if (!options.prior_placement) {
-    Hasher h;
-    h.AddValue(key);
-    h.Add("placement as aligned");
-    key = h.digest();
-  }
+  };
+  if (!options.smooth_extension) mark("fade beyond the face");
+  if (!options.prior_placement) mark("placement as aligned");
   return HashToHex(key);
 }
 
