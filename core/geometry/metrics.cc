@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "Eigen/Geometry"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 
@@ -45,7 +46,8 @@ absl::StatusOr<std::vector<Eigen::VectorXd>> PerFrameErrors(
   return out;
 }
 
-ErrorStats SummarizeErrors(const std::vector<Eigen::VectorXd>& per_frame) {
+ErrorStats SummarizeErrors(const std::vector<Eigen::VectorXd>& per_frame,
+                           const std::vector<Eigen::VectorXd>& weights) {
   ErrorStats s;
   s.frames = static_cast<int>(per_frame.size());
   std::vector<double> all;
@@ -57,6 +59,18 @@ ErrorStats SummarizeErrors(const std::vector<Eigen::VectorXd>& per_frame) {
   double sum = 0;
   for (double v : all) sum += v;
   s.mean_mm = sum / all.size();
+  s.area_mean_mm = s.mean_mm;
+  if (weights.size() == per_frame.size()) {
+    double weighted = 0, total = 0;
+    bool sized = true;
+    for (size_t f = 0; f < per_frame.size() && sized; ++f) {
+      sized = weights[f].size() == per_frame[f].size();
+      if (!sized) break;
+      weighted += weights[f].dot(per_frame[f]);
+      total += weights[f].sum();
+    }
+    if (sized && total > 0) s.area_mean_mm = weighted / total;
+  }
   double var = 0;
   for (double v : all) var += (v - s.mean_mm) * (v - s.mean_mm);
   s.std_mm = std::sqrt(var / all.size());
@@ -69,6 +83,27 @@ ErrorStats SummarizeErrors(const std::vector<Eigen::VectorXd>& per_frame) {
     s.median_mm = 0.5 * (s.median_mm + lower);
   }
   return s;
+}
+
+Eigen::VectorXd VertexAreas(const Positions& positions,
+                            const PolygonFaces& faces) {
+  Eigen::VectorXd area = Eigen::VectorXd::Zero(positions.rows());
+  for (int f = 0; f < faces.num_faces(); ++f) {
+    const int32_t* c = faces.face(f);
+    for (int k = 1; k + 1 < faces.arity(f); ++k) {  // a fan per polygon
+      const int i = c[0], j = c[k], l = c[k + 1];
+      if (std::max({i, j, l}) >= positions.rows() || std::min({i, j, l}) < 0)
+        continue;
+      const Eigen::Vector3d a = positions.row(i).transpose();
+      const Eigen::Vector3d b = positions.row(j).transpose() - a;
+      const Eigen::Vector3d d = positions.row(l).transpose() - a;
+      const double third = b.cross(d).norm() / 6;
+      area(i) += third;
+      area(j) += third;
+      area(l) += third;
+    }
+  }
+  return area;
 }
 
 std::vector<double> FrameMeans(const std::vector<Eigen::VectorXd>& per_frame) {

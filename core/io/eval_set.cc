@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/base/files.h"
 #include "core/base/status_macros.h"
+#include "core/geometry/units.h"
 #include "core/io/io_internal.h"
 #include "core/io/mesh_io.h"
 #include "nlohmann/json.hpp"
@@ -20,7 +21,8 @@ namespace {
 
 const std::set<std::string>& CaseKinds() {
   static const std::set<std::string> kinds = {
-      "static", "sequence", "interpolation", "irregular", "creature", "body"};
+      "static",   "sequence", "interpolation", "irregular",
+      "creature", "body",     "production"};
   return kinds;
 }
 
@@ -232,6 +234,18 @@ absl::StatusOr<EvalCaseData> ReadEvalCase(const EvalCase& eval_case) {
       }
       data.delivered = j["delivered"].get<bool>();
     }
+    if (j.contains("units")) {
+      absl::StatusOr<double> unit =
+          j["units"].is_string() ? ParseUnits(j["units"].get<std::string>())
+                                 : absl::InvalidArgumentError("");
+      if (!unit.ok() || *unit == 0) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            case_path,
+            ": units must be one of \"mm\", \"cm\", \"dm\", \"in\", "
+            "\"m\" (the target's and the ground truth's)"));
+      }
+      data.unit_mm = *unit;
+    }
   }
   return data;
 }
@@ -257,10 +271,21 @@ absl::Status WriteEvalCase(const std::string& folder,
       WriteMesh((dir / "target_neutral.obj").string(), data.target_neutral));
   NFDT_RETURN_IF_ERROR(WritePointCache((dir / "template_frames.pc2").string(),
                                        data.template_frames));
-  if (data.scored_vertices >= 0 || data.delivered) {
+  const bool in_mm = data.unit_mm == kMillimetre;
+  if (data.scored_vertices >= 0 || data.delivered || !in_mm) {
     json j = json::object();
     if (data.scored_vertices >= 0) j["scored_vertices"] = data.scored_vertices;
     if (data.delivered) j["delivered"] = true;
+    if (!in_mm) {
+      const std::string name = UnitsName(data.unit_mm);
+      absl::StatusOr<double> back = ParseUnits(name);
+      if (!back.ok() || *back != data.unit_mm) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(folder, ": unit_mm ", data.unit_mm,
+                         " is none of mm, cm, dm, in, m"));
+      }
+      j["units"] = name;
+    }
     NFDT_RETURN_IF_ERROR(
         WriteFileAtomically((dir / "case.json").string(), j.dump(2) + "\n"));
   }

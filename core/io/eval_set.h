@@ -20,10 +20,12 @@
 //   EVAL/<case>/case.json                    optional: {"scored_vertices":
 //   N (only the target's first N vertices are scored), "delivered": true (the
 //   target is a character as delivered, registered with its head found, not
-//   a subject in the template's frame)}
+//   a subject in the template's frame), "units": "cm" (the target's and the
+//   ground truth's: mm, cm, dm, in or m; errors are reported in mm)}
 // and manifest.json: {"template": "<path to template rig, relative to EVAL>",
 //   "units": "mm", "cases": [{"name": "...", "kind": "static|sequence|
-//   interpolation|irregular|creature|body", "subject": "...", "frames": N},
+//   interpolation|irregular|creature|body|production", "subject": "...",
+//   "frames": N},
 //   ...]}
 #ifndef NFDT_CORE_IO_EVAL_SET_H_
 #define NFDT_CORE_IO_EVAL_SET_H_
@@ -72,6 +74,9 @@ struct EvalCaseData {
   std::vector<Positions> ground_truth;     // target topology, same count
   int scored_vertices = -1;  // the first N target vertices scored; -1: all
   bool delivered = false;    // a whole character as delivered (case.json)
+  // Millimetres per unit of target_neutral and ground_truth (case.json
+  // "units"); template_frames are millimetres.
+  double unit_mm = 1;
 };
 absl::StatusOr<EvalCaseData> ReadEvalCase(const EvalCase& eval_case);
 absl::Status WriteEvalCase(const std::string& folder, const EvalCaseData& data);

@@ -4,6 +4,8 @@
 add_library(nfdt_synth
   body.cc
   face_model.cc
+  parts.cc
+  production_head.cc
   tessellation.cc
   world.cc
 )

@@ -2,70 +2,9 @@
 
 #include <cmath>
 
+#include "core/synth/parts.h"
+
 namespace nfdt::synth {
-namespace {
-
-constexpr double kPi = 3.14159265358979323846;
-
-// Appends a closed ellipsoid (`rings` latitude bands, `segments` around y)
-// centred at `c` with semi-axes `r` (mm) to `mesh`, outward facing.
-void AppendEllipsoid(const Eigen::RowVector3d& c, const Eigen::RowVector3d& r,
-                     int rings, int segments, Mesh* mesh) {
-  const int first = static_cast<int>(mesh->positions.rows());
-  const int count = 2 + (rings - 1) * segments;
-  mesh->positions.conservativeResize(first + count, 3);
-  int v = first;
-  mesh->positions.row(v++) << c[0], c[1] + r[1], c[2];  // top pole
-  for (int i = 1; i < rings; ++i) {
-    const double theta = kPi * i / rings;
-    for (int j = 0; j < segments; ++j) {
-      const double phi = 2 * kPi * j / segments;
-      mesh->positions.row(v++) << c[0] + r[0] * std::sin(theta) * std::sin(phi),
-          c[1] + r[1] * std::cos(theta),
-          c[2] + r[2] * std::sin(theta) * std::cos(phi);
-    }
-  }
-  mesh->positions.row(v++) << c[0], c[1] - r[1], c[2];  // bottom pole
-  const auto ring = [&](int i, int j) {
-    return first + 1 + (i - 1) * segments + (j % segments);
-  };
-  const int bottom = first + count - 1;
-  for (int j = 0; j < segments; ++j) {
-    mesh->faces.Add({first, ring(1, j), ring(1, j + 1)});
-    for (int i = 1; i + 1 < rings; ++i) {
-      mesh->faces.Add(
-          {ring(i, j), ring(i + 1, j), ring(i + 1, j + 1), ring(i, j + 1)});
-    }
-    mesh->faces.Add({ring(rings - 1, j), bottom, ring(rings - 1, j + 1)});
-  }
-}
-
-// Appends a tube along y (open ends hidden inside the parts it joins) of
-// `radius` (x) and `depth` (z) from y = top down to y = bottom.
-void AppendTube(const Eigen::RowVector3d& axis, double radius, double depth,
-                double top, double bottom, int rings, int segments,
-                Mesh* mesh) {
-  const int first = static_cast<int>(mesh->positions.rows());
-  mesh->positions.conservativeResize(first + (rings + 1) * segments, 3);
-  for (int i = 0; i <= rings; ++i) {
-    const double y = top + (bottom - top) * i / rings;
-    for (int j = 0; j < segments; ++j) {
-      const double phi = 2 * kPi * j / segments;
-      mesh->positions.row(first + i * segments + j)
-          << axis[0] + radius * std::sin(phi),
-          y, axis[2] + depth * std::cos(phi);
-    }
-  }
-  for (int i = 0; i < rings; ++i) {
-    for (int j = 0; j < segments; ++j) {
-      const int a = first + i * segments + j;
-      const int b = first + i * segments + (j + 1) % segments;
-      mesh->faces.Add({a, a + segments, b + segments, b});
-    }
-  }
-}
-
-}  // namespace
 
 Mesh OnSimpleBody(const Mesh& face) {
   Mesh out;

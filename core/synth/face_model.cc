@@ -134,6 +134,7 @@ struct Shape {
   // Random field: sum of low-frequency sinusoids in (u, v).
   std::vector<std::array<double, 4>> field;  // amplitude, ku, kv, phase
   double ear_g = 0;
+  double lip_gap_scale = 1;  // Identity::lip_gap_scale
 };
 
 constexpr double kWarpSigma = 0.12;
@@ -142,11 +143,10 @@ double Odd(double s, double c) {
          std::exp(-0.5 * (s + c) * (s + c) / (kWarpSigma * kWarpSigma));
 }
 
-double CutWarpHalfHeight(double u, int which, int side);
-
 Shape MakeShape(const Identity& id) {
   Shape sh;
   sh.t = id.traits;
+  sh.lip_gap_scale = id.lip_gap_scale;
   const auto& t = id.traits;
   sh.y_eye = -4;
   sh.y_brow = 14;
@@ -233,13 +233,14 @@ double CutWarpHalfHeight(double u, int which, int side) {
 }
 
 // Opens the cuts: v' = v + side * h(u) * exp(-(dv / kappa)^2).
-double WarpV(double u, double v, int side) {
+// `lip_gap` scales the mouth's opening (Identity::lip_gap_scale).
+double WarpV(double u, double v, int side, double lip_gap) {
   double out = v;
   {
     const double dv = v - DomainCuts::kMouthV;
     const int sd =
         side != 0 && std::abs(dv) < 1e-12 ? side : (dv >= 0 ? 1 : -1);
-    const double h = CutWarpHalfHeight(u, 0, sd);
+    const double h = lip_gap * CutWarpHalfHeight(u, 0, sd);
     if (h > 0) out += sd * h * std::exp(-dv * dv / (0.03 * 0.03));
   }
   {
@@ -327,7 +328,7 @@ Eigen::Vector3d BasePoint(const Shape& sh, double u, double vw,
 }
 
 Eigen::Vector3d SurfacePoint(const Shape& sh, const SurfaceSample& q) {
-  return BasePoint(sh, q.u, WarpV(q.u, q.v, q.side));
+  return BasePoint(sh, q.u, WarpV(q.u, q.v, q.side, sh.lip_gap_scale));
 }
 
 // ------------------------------------------------------- the response map
@@ -599,7 +600,7 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
   std::vector<double> yc(nv);  // closed-cut height (mm)
   for (int i = 0; i < nv; ++i) {
     const SurfaceSample& q = samples[i];
-    const double vw = WarpV(q.u, q.v, q.side);
+    const double vw = WarpV(q.u, q.v, q.side, sh.lip_gap_scale);
     const Eigen::Vector3d p = BasePoint(sh, q.u, vw);
     neutral_.row(i) = p.transpose();
     const double e = 1e-4;

@@ -92,6 +92,12 @@ struct Identity {
   // Per-subject idiosyncrasy of the response; scale 0 disables it.
   uint64_t idiosyncrasy_seed = 0;
   double idiosyncrasy_scale = 1.0;
+  // How far the neutral parts the lips, as a multiple of the world's (about
+  // 2 mm at the middle of the mouth): 1 in the database, 0.1 for heads
+  // delivered with the lips together (about 0.2 mm apart). Changes the
+  // neutral near the mouth only; the response's parameters are the same
+  // (mouthPress, whose travel is a fraction of the gap, travels less).
+  double lip_gap_scale = 1.0;
 };
 
 // An adult drawn from the population (traits correlated through overall size

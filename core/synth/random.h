@@ -12,7 +12,12 @@ namespace nfdt::synth {
 class Rng {
  public:
   explicit Rng(uint64_t seed) : state_(seed * 0x9E3779B97F4A7C15ull + 1) {}
-  // Derives an independent stream from a seed and a label.
+  // Derives a stream from a seed and a label. Streams of different labels
+  // are independent; streams of one label from seeds that differ only in
+  // their low bits are not (Rng(s + 1) is Rng(s) one draw on, and the label
+  // is XORed in): seeds meant to give unrelated draws of the same label
+  // must differ in their high bits (TestWorldPeopleSeed). Kept as it is:
+  // every world, and the default model's, is made from it.
   static Rng Stream(uint64_t seed, uint64_t label) {
     Rng r(seed ^ (label * 0xD1B54A32D192ED03ull));
     r.Next();

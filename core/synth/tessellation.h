@@ -23,7 +23,8 @@ const char* ResolutionName(Resolution res);
 struct Tessellation {
   std::string name;                    // "regular_lo", "irregular_lo", ...
   std::vector<SurfaceSample> samples;  // one per vertex
-  PolygonFaces faces;  // triangles, counter-clockwise from outside
+  PolygonFaces faces;  // triangles (quads too in a production tessellation),
+                       // counter-clockwise from outside
 };
 
 // A regular grid (about 1k, 5k, 20k vertices), mirror-symmetric about the
@@ -34,6 +35,13 @@ Tessellation RegularTessellation(Resolution res);
 // the regular grid of the same resolution: different vertex placement,
 // count and connectivity over the same surface.
 Tessellation IrregularTessellation(Resolution res, uint64_t seed);
+
+// A face meshed the way artists and scanners mesh heads: quad-dominant (one
+// cell in eight split into triangles), its rows and columns graded so the
+// mouth and the eyes are about three times as dense as the chin and the
+// hairline; about 1.25 times the regular grid's vertices. Faces are quads
+// and triangles. Deterministic for `seed`.
+Tessellation ProductionTessellation(Resolution res, uint64_t seed);
 
 // A mesh of the tessellation with the given #V by 3 positions (millimetres);
 // UVs are the (u, v) of the samples.

@@ -7,6 +7,7 @@
 #include "Eigen/Geometry"
 #include "absl/strings/str_cat.h"
 #include "core/synth/body.h"
+#include "core/synth/production_head.h"
 #include "core/synth/random.h"
 
 namespace nfdt::synth {
@@ -85,7 +86,7 @@ absl::StatusOr<uint64_t> TestWorldPeopleSeed(int k) {
     return absl::InvalidArgumentError(
         absl::StrCat("--test-world: must be in [1, 1000000], got ", k));
   }
-  return uint64_t{1000000} + static_cast<uint64_t>(k);
+  return (static_cast<uint64_t>(k) << 32) + uint64_t{1000000};
 }
 
 Activations RandomCombination(uint64_t seed) {
@@ -270,17 +271,22 @@ World::World(const WorldOptions& options) : options_(options) {
   eval_cases_.push_back({"creature_seq0", "creature", "creature", -1, false,
                          false, eval_sequences[0]});
   // Last, so the cases above keep their indices: each evaluated subject's
-  // face on a simple body, delivered as a whole character.
+  // static case again with the face on a simple body, delivered as a whole
+  // character, then (for the same reason after the bodies) as a production
+  // head.
   const int listed = static_cast<int>(eval_cases_.size());
-  for (int k = 0; k < listed; ++k) {
-    const EvalCaseSpec& spec = eval_cases_[k];
-    if (spec.kind != "static") continue;
-    EvalCaseSpec body = spec;
-    body.name = spec.subject + "_body";
-    body.kind = "body";
-    body.on_body = true;
-    eval_cases_.push_back(std::move(body));
-  }
+  const auto again = [&](const std::string& kind, bool EvalCaseSpec::*flag) {
+    for (int k = 0; k < listed; ++k) {
+      if (eval_cases_[k].kind != "static") continue;
+      EvalCaseSpec spec = eval_cases_[k];
+      spec.name = spec.subject + "_" + kind;
+      spec.kind = kind;
+      spec.*flag = true;
+      eval_cases_.push_back(std::move(spec));
+    }
+  };
+  again("body", &EvalCaseSpec::on_body);
+  again("production", &EvalCaseSpec::production);
 }
 
 Rig World::TemplateRig() const {
@@ -339,6 +345,7 @@ EvalCaseResult World::GenerateEvalCase(int index) const {
   const Identity& identity = spec.subject_index >= 0
                                  ? subjects_[spec.subject_index].identity
                                  : creature_identity_;
+  if (spec.production) return GenerateProductionCase(spec, identity);
   const Tessellation& tess = spec.irregular ? irregular_ : regular_;
   const FaceModel target(identity, tess.samples);
   EvalCaseResult out;
@@ -376,6 +383,39 @@ EvalCaseResult World::GenerateEvalCase(int index) const {
       truth.bottomRows(all - face) =
           out.target_neutral.positions.bottomRows(all - face);
     }
+  }
+  return out;
+}
+
+EvalCaseResult World::GenerateProductionCase(const EvalCaseSpec& spec,
+                                             const Identity& person) const {
+  // The same person with the lips together, meshed as artists mesh heads.
+  Identity identity = person;
+  identity.lip_gap_scale = 0.1;
+  Rng rng = Rng::Stream(identity.field_seed, 31);
+  const Tessellation tess =
+      ProductionTessellation(options_.resolution, rng.Next());
+  const FaceModel target(identity, tess.samples);
+  const ProductionHead head(tess, target.neutral());
+  // Its own pose (turned up to 15 degrees, standing height) and units.
+  const double deg = kPi / 180;
+  RigidMotion pose =
+      MakeMotion(rng.Uniform(-10, 10) * deg, rng.Uniform(-15, 15) * deg,
+                 rng.Uniform(-5, 5) * deg,
+                 Eigen::Vector3d(rng.Uniform(-50, 50), rng.Uniform(1400, 1700),
+                                 rng.Uniform(-50, 50)));
+  pose.pivot = Eigen::Vector3d::Zero();
+  EvalCaseResult out;
+  out.unit_mm = rng.Uniform() < 2.0 / 3 ? 10 : 1000;  // cm or m
+  const auto delivered = [&](const Positions& mm) -> Positions {
+    return pose.Apply(mm) / out.unit_mm;
+  };
+  out.target_neutral = head.neutral();
+  out.target_neutral.positions = delivered(head.neutral().positions);
+  out.scored_vertices = head.face_vertices();
+  for (const Activations& a : spec.frames) {
+    out.template_frames.push_back(template_model_->Evaluate(a));
+    out.ground_truth.push_back(delivered(head.Pose(target.Evaluate(a))));
   }
   return out;
 }

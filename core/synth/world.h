@@ -95,7 +95,7 @@ struct SubjectData {
 struct EvalCaseSpec {
   std::string name;     // "subject_100_static", "creature_seq0", ...
   std::string kind;     // static, sequence, interpolation, irregular, creature,
-                        // body
+                        // body, production
   std::string subject;  // subject name or "creature"
   int subject_index = -1;        // into subjects(); -1 for the creature
   bool irregular = false;        // target on the irregular tessellation
@@ -105,15 +105,23 @@ struct EvalCaseSpec {
   // as a whole character: registered with its head found, not as a subject
   // of the database; only the face's vertices are scored.
   bool on_body = false;
+  // The target is the subject's face as a production head (production_
+  // head.h) on a production tessellation, its lips together, in its own
+  // units and pose; delivered like on_body, only the face's vertices scored.
+  bool production = false;
 };
 
 struct EvalCaseResult {
   Mesh target_neutral;                     // target topology
   std::vector<Positions> template_frames;  // template topology, #V by 3 mm
   std::vector<Positions> ground_truth;     // target topology, #V by 3 mm
-  // On a body: the face's vertex count (its rows come first; the body's
-  // ground truth is its neutral); -1: every vertex is scored.
+  // On a body or a production head: the face's vertex count (its rows come
+  // first; a body's ground truth is its neutral, a head's parts follow its
+  // face, production_head.h); -1: every vertex is scored.
   int scored_vertices = -1;
+  // Millimetres per unit of target_neutral and ground_truth (a production
+  // head's own units; 1 otherwise). template_frames are millimetres.
+  double unit_mm = 1;
 };
 
 class World {
@@ -152,6 +160,8 @@ class World {
   // A subject's neutral, expressions and sequences on `tess`; `database`:
   // with the head motion of its captures and the true template expressions.
   SubjectData Capture(int index, const Tessellation& tess, bool database) const;
+  EvalCaseResult GenerateProductionCase(const EvalCaseSpec& spec,
+                                        const Identity& person) const;
 
   WorldOptions options_;
   Tessellation regular_, irregular_;
@@ -162,10 +172,13 @@ class World {
   std::vector<EvalCaseSpec> eval_cases_;
 };
 
-// Test worlds 1, 2, 3, ...: their people seeds, 1,000,000 + k, apart from
-// every world seed `nfdt synth --seed` accepts (below 1,000,000), so no
-// training or validation world draws the same people. INVALID_ARGUMENT for
-// k outside [1, 1000000].
+// Test worlds 1, 2, 3, ...: their people seeds, k * 2^32 + 1,000,000, apart
+// from every world seed `nfdt synth --seed` accepts (below 1,000,000) and
+// from each other in their high bits, so no two of them, and no training or
+// validation world, draw the same people (Rng::Stream: seeds that differ
+// only in low bits give the same draws a few steps apart; until 2026-12-22
+// these seeds were 1,000,000 + k, and test worlds 1 and 3 shared three of
+// their first four people). INVALID_ARGUMENT for k outside [1, 1000000].
 absl::StatusOr<uint64_t> TestWorldPeopleSeed(int k);
 
 // A random sparse combination of 1-4 units (mirrored pairs often together).

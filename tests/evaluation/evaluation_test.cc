@@ -140,6 +140,51 @@ TEST(EvaluationTest, ScoredVerticesAndABodyThatMoves) {
   EXPECT_THAT(r.Markdown(), HasSubstr("the body moved"));
 }
 
+// A head in its own units (case.json "units"): errors come out in mm, the
+// area mean weighs each vertex by its share of the skin, and parts whose
+// truth moves (an inner mouth) are not "a body that moved".
+TEST(EvaluationTest, ErrorsOfAHeadInCentimetresAreMillimetres) {
+  World w = MakeWorld(1);
+  NamedCase& c = w.cases[0];
+  c.info.kind = "production";
+  c.data.unit_mm = 10;
+  const int n = c.data.target_neutral.num_vertices();
+  c.data.scored_vertices = n;
+  Mesh& target = c.data.target_neutral;
+  target.positions /= 10;
+  target.positions.conservativeResize(n + 3, 3);
+  target.positions.bottomRows(3) = target.positions.topRows(3);
+  target.faces.Add({n, n + 1, n + 2});
+  for (Positions& truth : c.data.ground_truth) {
+    truth /= 10;
+    truth.conservativeResize(n + 3, 3);
+    truth.bottomRows(3) = truth.topRows(3);  // follows the face
+  }
+  // Off by 0.1 cm along x on vertex 0 only, everything else exact.
+  Method off;
+  off.name = "off";
+  off.transfer = [&](const Mesh&, const Mesh&,
+                     const std::vector<Positions>& frames,
+                     bool) -> absl::StatusOr<std::vector<Positions>> {
+    std::vector<Positions> out;
+    for (size_t f = 0; f < frames.size(); ++f) {
+      Positions p = c.data.ground_truth[f];
+      p(0, 0) += 0.1;
+      out.push_back(p);
+    }
+    return out;
+  };
+  ASSERT_OK_AND_ASSIGN(EvalReport r, EvaluateCases(w.tmpl, {c}, {off}, {}));
+  ASSERT_EQ(r.cases.size(), 1u);
+  EXPECT_NEAR(r.cases[0].stats.max_mm, 1.0, 1e-9);
+  EXPECT_NEAR(r.cases[0].stats.mean_mm, 1.0 / n, 1e-9);
+  const Eigen::VectorXd area = VertexAreas(
+      target.positions.topRows(n), w.cases[0].data.target_neutral.faces);
+  EXPECT_NEAR(r.cases[0].stats.area_mean_mm, area(0) / area.sum(), 1e-9);
+  EXPECT_EQ(r.cases[0].note, "");
+  EXPECT_THAT(r.Markdown(), HasSubstr("| area mean |"));
+}
+
 TEST(EvaluationTest, TemplateCheckFailsTheWholeEvaluationUpFront) {
   const World w = MakeWorld(2);
   Method strict = DeltaMethod();

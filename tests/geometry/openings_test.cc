@@ -14,6 +14,7 @@
 #include "core/io/mesh_io.h"
 #include "core/synth/face_model.h"
 #include "core/synth/tessellation.h"
+#include "core/synth/world.h"
 #include "tests/geometry/shared_heads.h"
 #include "tests/geometry/test_meshes.h"
 #include "tests/testing/status_matchers.h"
@@ -365,6 +366,61 @@ TEST(OpeningsTest, TheIctKitsOwnShapesOpenTheLipsWithoutFlips) {
       EXPECT_EQ(s.lid_crossing_target_mm[e], 0) << s.name;
     }
   }
+}
+
+// Issue 26's "two more heads of other topologies that the world makes":
+// two held-out people of the world as production heads (production_head.h:
+// a graded quad-dominant mesh, the lips together with an inner mouth,
+// eyeballs, teeth, a cranium and a neck as parts, in centimetres or metres
+// and turned), through the same checks as the ICT head: the registration
+// finds the contact line and both eye loops, jawOpen and mouthFunnel part
+// the lips by at least 70% of the template's opening at the head's size,
+// eyeBlink closes at least 80% of each lid's gap, and no skin triangle
+// flips.
+TEST(OpeningsTest, TwoProductionHeadsOfTheWorldOpenTheirLipsAndCloseTheirLids) {
+  synth::WorldOptions o;  // seed 1: the template of Faces and the model
+  o.subjects = 8;
+  o.heldout = 2;
+  o.expressions = 0;
+  o.sequences = 0;
+  const synth::World world(o);
+  const Rig rig = world.TemplateRig();
+  int heads = 0;
+  for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
+    if (!world.eval_cases()[c].production) continue;
+    ++heads;
+    const synth::EvalCaseResult head = world.GenerateEvalCase(c);
+    std::printf("%s (%s, %d vertices):\n", world.eval_cases()[c].name.c_str(),
+                head.unit_mm == 10 ? "cm" : "m",
+                head.target_neutral.num_vertices());
+    CorrespondenceSummary summary;
+    ASSERT_OK_AND_ASSIGN(
+        Correspondence corr,
+        ComputeCorrespondence(rig.neutral, head.target_neutral,
+                              CorrespondenceOptions(), &summary));
+    EXPECT_THAT(summary.openings, HasSubstr("mouth: contact line"));
+    EXPECT_THAT(summary.openings, HasSubstr("left eye: border loop"));
+    EXPECT_THAT(summary.openings, HasSubstr("right eye: border loop"));
+    const std::vector<ShapeCheck> checks =
+        RegisteredChecks(rig, head.target_neutral,
+                         {"jawOpen", "mouthFunnel", "eyeBlink_L", "eyeBlink_R"},
+                         CorrespondenceOptions());
+    ASSERT_EQ(checks.size(), 4u);
+    for (const ShapeCheck& s : checks) {
+      EXPECT_EQ(s.flipped_target, 0) << s.name;
+      EXPECT_TRUE(s.flags.empty()) << s.BriefReport();
+      if (s.name == "jawOpen" || s.name == "mouthFunnel") {
+        ASSERT_TRUE(s.lips_checked && s.lips_measured) << s.name;
+        EXPECT_GE(s.lip_opening_ratio, 0.7) << s.name;
+      }
+      for (int e = 0; e < 2; ++e) {
+        if (!s.lids_checked[e]) continue;
+        ASSERT_TRUE(s.lids_measured[e]) << s.name;
+        EXPECT_GE(s.lid_closure_target[e], 0.8) << s.name;
+      }
+    }
+  }
+  EXPECT_EQ(heads, 2);
 }
 
 // The template's eye stretched to open 1.8 times as high: with the lids'

@@ -60,7 +60,8 @@ TEST(EvalSetTest, ManifestAndCaseRoundTrip) {
 }
 
 // A face on a body: case.json says which vertices are scored and that the
-// target is delivered as a character; values out of range are named.
+// target is delivered as a character, in which units; values out of range
+// are named.
 TEST(EvalSetTest, CaseJsonCarriesScoredVerticesAndDelivered) {
   const std::string dir = TempDir("eval_case_json");
   EvalCaseData data;
@@ -89,6 +90,21 @@ TEST(EvalSetTest, CaseJsonCarriesScoredVerticesAndDelivered) {
   EXPECT_THAT(ReadEvalCase({"body", "body", "s", dir + "/body"}),
               StatusIs(absl::StatusCode::kInvalidArgument,
                        HasSubstr("delivered must be true or false")));
+  // A production head in its own units: the target and truth in cm.
+  data.unit_mm = 10;
+  ASSERT_OK(WriteEvalCase(dir + "/head", data));
+  ASSERT_OK_AND_ASSIGN(EvalCaseData head, ReadEvalCase({"head", "production",
+                                                        "s", dir + "/head"}));
+  EXPECT_EQ(head.unit_mm, 10);
+  EXPECT_EQ(plain.unit_mm, 1);
+  std::ofstream(dir + "/head/case.json") << R"({"units": "furlong"})";
+  EXPECT_THAT(ReadEvalCase({"head", "production", "s", dir + "/head"}),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("case.json: units must be one of")));
+  data.unit_mm = 3;
+  EXPECT_THAT(WriteEvalCase(dir + "/odd", data),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("unit_mm 3 is none of")));
 }
 
 TEST(EvalSetTest, ListSubjectsSortedWithSplitsAndChecksNeutral) {

@@ -2,6 +2,7 @@
 // held-out synthetic subjects generated here, in memory, by the same world
 // (seed 1) the recipe trained on. Guards the artefact the demo, the server
 // and the container ship.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -12,6 +13,7 @@
 #include "core/geometry/correspondence.h"
 #include "core/geometry/delta_transfer.h"
 #include "core/geometry/metrics.h"
+#include "core/geometry/shape_checks.h"
 #include "core/nn/engine.h"
 #include "core/synth/world.h"
 #include "tests/testing/status_matchers.h"
@@ -291,6 +293,106 @@ TEST(DefaultModelTest, AFaceOnAWholeBodyMovesAsTheFaceAlone) {
         a.mean_mm, on.mean_mm, on.mean_mm / a.mean_mm);
     EXPECT_LT(on.mean_mm, 1.1 * a.mean_mm) << r.name;
   }
+}
+
+// Issue 26 item 5's production row: two people of test world 1 (nothing
+// was chosen on them) as production heads (core/synth/production_head.h:
+// a graded quad-dominant mesh, lips together with an inner mouth behind,
+// eyeballs and teeth as parts, a cranium and a neck, in their own units and
+// pose) and as irregular faces in the template's frame. The shipped model's
+// error on the heads stays within 1.15 times its error on the irregular
+// faces, by the area mean (metrics.h): the production mesh is about three
+// times as dense at the mouth and eyes, where errors are largest, so the
+// per-vertex mean weighs those more (measured 1.06 by area, 1.27 per vertex;
+// on the three test worlds 1.095 and 1.30, README.md). Through the same heads
+// the model also passes issue 26's shape checks: jawOpen parts the lips by at
+// least 70% of the template's opening at the head's size, eyeBlink closes at
+// least 80% of each lid's gap, and no skin triangle flips.
+TEST(DefaultModelTest, AProductionHeadMovesAsWellAsAnIrregularFace) {
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine, LoadDefaultModel());
+  synth::WorldOptions o;
+  ASSERT_OK_AND_ASSIGN(o.people_seed, synth::TestWorldPeopleSeed(1));
+  o.eval_subjects = 2;
+  o.expressions = 0;
+  o.sequences = 0;
+  const synth::World world(o);
+  const Rig rig = world.TemplateRig();
+  std::map<std::string, std::vector<Eigen::VectorXd>> errors, areas;
+  int heads = 0;
+  for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
+    const synth::EvalCaseSpec& spec = world.eval_cases()[c];
+    if (spec.kind != "irregular" && spec.kind != "production") continue;
+    const synth::EvalCaseResult r = world.GenerateEvalCase(c);
+    TargetOptions options;
+    options.keep_pose = spec.kind == "irregular";  // a registered subject
+    ASSERT_OK_AND_ASSIGN(std::string id,
+                         engine->RegisterTarget(r.target_neutral, options));
+    ASSERT_OK_AND_ASSIGN(std::vector<Positions> moved,
+                         engine->Transfer(id, r.template_frames));
+    const int n = r.scored_vertices < 0 ? r.target_neutral.num_vertices()
+                                        : r.scored_vertices;
+    std::vector<Positions> out, truth;
+    for (size_t f = 0; f < moved.size(); ++f) {
+      out.push_back(r.unit_mm *
+                    (r.target_neutral.positions + moved[f]).topRows(n));
+      truth.push_back(r.unit_mm * r.ground_truth[f].topRows(n));
+    }
+    ASSERT_OK_AND_ASSIGN(auto e, PerFrameErrors(out, truth));
+    PolygonFaces skin;
+    for (int f = 0; f < r.target_neutral.faces.num_faces(); ++f) {
+      const int32_t* k = r.target_neutral.faces.face(f);
+      const int arity = r.target_neutral.faces.arity(f);
+      if (std::all_of(k, k + arity, [&](int v) { return v < n; }))
+        skin.Add(k, arity);
+    }
+    const Eigen::VectorXd a =
+        VertexAreas(r.unit_mm * r.target_neutral.positions.topRows(n), skin);
+    errors[spec.kind].insert(errors[spec.kind].end(), e.begin(), e.end());
+    areas[spec.kind].insert(areas[spec.kind].end(), e.size(), a);
+    if (spec.kind != "production") continue;
+    ++heads;
+    // The rig a studio gets from transfer-rig, through its shape checks.
+    Rig target;
+    target.neutral = r.target_neutral;
+    std::vector<Positions> units;
+    std::vector<std::string> names = {"jawOpen", "mouthFunnel", "eyeBlink_L",
+                                      "eyeBlink_R"};
+    for (const std::string& name : names)
+      units.push_back(rig.shapes[rig.FindShape(name)].positions);
+    ASSERT_OK_AND_ASSIGN(std::vector<Positions> shapes,
+                         engine->Transfer(id, units));
+    for (size_t k = 0; k < names.size(); ++k)
+      target.shapes.push_back(
+          {names[k], r.target_neutral.positions + shapes[k]});
+    ASSERT_OK_AND_ASSIGN(ShapeCheckSummary checks,
+                         CheckShapes(rig, target, ShapeCheckOptions()));
+    for (const ShapeCheck& s : checks.shapes) {
+      std::printf("%s nfdt %s\n", spec.name.c_str(), s.BriefReport().c_str());
+      EXPECT_EQ(s.flipped_target, 0) << spec.name << " " << s.name;
+      if (s.lips_checked) {
+        ASSERT_TRUE(s.lips_measured) << s.name;
+        EXPECT_GE(s.lip_opening_ratio, 0.7) << spec.name << " " << s.name;
+      }
+      for (int e = 0; e < 2; ++e) {
+        if (!s.lids_checked[e]) continue;
+        ASSERT_TRUE(s.lids_measured[e]) << s.name;
+        EXPECT_GE(s.lid_closure_target[e], 0.8) << spec.name << " " << s.name;
+      }
+    }
+  }
+  ASSERT_EQ(heads, 2);
+  const ErrorStats irregular =
+      SummarizeErrors(errors["irregular"], areas["irregular"]);
+  const ErrorStats production =
+      SummarizeErrors(errors["production"], areas["production"]);
+  std::printf(
+      "nfdt, 2 people of test world 1: irregular %.3f mm (area mean %.3f), "
+      "production heads %.3f mm (area mean %.3f); area-mean ratio %.3f, "
+      "per-vertex ratio %.3f\n",
+      irregular.mean_mm, irregular.area_mean_mm, production.mean_mm,
+      production.area_mean_mm, production.area_mean_mm / irregular.area_mean_mm,
+      production.mean_mm / irregular.mean_mm);
+  EXPECT_LT(production.area_mean_mm, 1.15 * irregular.area_mean_mm);
 }
 
 // The shipped model (identity prior, prior input, linear map, identity rank,

@@ -2,6 +2,7 @@
 // the property that makes it worth having (delta transfer is clearly wrong).
 #include "core/synth/world.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -141,7 +142,8 @@ TEST(WorldTest, OneTopologyPerTessellationAcrossSubjectsAndFrames) {
   for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
     const EvalCaseResult r = world.GenerateEvalCase(c);
     const bool irr = world.eval_cases()[c].irregular;
-    if (world.eval_cases()[c].on_body) continue;  // BodyCases... below
+    if (world.eval_cases()[c].on_body || world.eval_cases()[c].production)
+      continue;  // BodyCases... and ProductionCases... below
     EXPECT_EQ(r.scored_vertices, -1);
     EXPECT_EQ(r.target_neutral.num_vertices(), irr ? nirr : nv);
     EXPECT_EQ(
@@ -165,7 +167,8 @@ TEST(WorldTest, BodyCasesPutTheStaticFaceOnABody) {
   for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
     const EvalCaseSpec& spec = world.eval_cases()[c];
     if (!spec.on_body) {
-      EXPECT_FALSE(body_seen) << spec.name << " after a body case";
+      EXPECT_TRUE(!body_seen || spec.production)
+          << spec.name << " after a body case";
       continue;
     }
     body_seen = true;
@@ -292,8 +295,23 @@ TEST(WorldTest, TestWorldKeepsTheTemplateAndDrawsNewPeople) {
             << "test subject " << s << " is training subject " << t;
     }
   }
-  EXPECT_NE(PositionsHash(test.GenerateSubject(0).neutral.positions),
-            PositionsHash(test2.GenerateSubject(0).neutral.positions));
+  // No two test worlds share a person either (test worlds 1 and 3 did while
+  // their people seeds were 1,000,000 + k: the same draws two steps apart).
+  std::vector<std::vector<uint64_t>> people;
+  for (int k = 1; k <= 4; ++k) {
+    WorldOptions ok = o;
+    ASSERT_OK_AND_ASSIGN(ok.people_seed, TestWorldPeopleSeed(k));
+    const World w(ok);
+    people.emplace_back();
+    for (int s = 0; s < static_cast<int>(w.subjects().size()); ++s)
+      people.back().push_back(
+          PositionsHash(w.GenerateSubject(s).neutral.positions));
+  }
+  for (size_t a = 0; a < people.size(); ++a)
+    for (size_t b = a + 1; b < people.size(); ++b)
+      for (uint64_t h : people[a])
+        EXPECT_EQ(std::count(people[b].begin(), people[b].end(), h), 0)
+            << "test worlds " << a + 1 << " and " << b + 1 << " share a person";
   EXPECT_THAT(
       TestWorldPeopleSeed(0),
       StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("--test-world")));

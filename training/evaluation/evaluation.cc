@@ -86,6 +86,7 @@ const char* const kKindOrder[] = {"static",
                                   "interpolation",
                                   "irregular",
                                   "body",
+                                  "production",
                                   "creature",
                                   "pairs-static",
                                   "pairs-sequence",
@@ -114,39 +115,69 @@ int KindRank(const std::string& kind) {
 
 std::string Fmt(double v) { return absl::StrFormat("%.3f", v); }
 
-// Per-frame errors of `out` against the case's ground truth over its scored
-// vertices (all, or the first scored_vertices: a face on a body). The rest
-// (the body) must stay the neutral's: how far it moves goes into `note`.
+// Per-frame errors (mm) of `out` against the case's ground truth over its
+// scored vertices (all, or the first scored_vertices: a face on a body or a
+// production head), in the case's units times unit_mm. Where the rest's
+// ground truth is the neutral (a body) it must stay so: how far it moves
+// goes into `note`.
 absl::StatusOr<std::vector<Eigen::VectorXd>> ScoredErrors(
     const std::vector<Positions>& out, const EvalCaseData& data,
     std::string* note) {
   const int n = data.scored_vertices;
-  if (n < 0) return PerFrameErrors(out, data.ground_truth);
+  auto in_mm = [&](absl::StatusOr<std::vector<Eigen::VectorXd>> e)
+      -> absl::StatusOr<std::vector<Eigen::VectorXd>> {
+    if (e.ok() && data.unit_mm != 1) {
+      for (Eigen::VectorXd& frame : *e) frame *= data.unit_mm;
+    }
+    return e;
+  };
+  if (n < 0) return in_mm(PerFrameErrors(out, data.ground_truth));
   std::vector<Positions> head, truth;
   double body_moved = 0;
+  bool rest_still = true;
   for (size_t f = 0; f < out.size() && f < data.ground_truth.size(); ++f) {
     if (out[f].rows() != data.ground_truth[f].rows()) break;
     head.push_back(out[f].topRows(n));
     truth.push_back(data.ground_truth[f].topRows(n));
     const Eigen::Index rest = out[f].rows() - n;
     if (rest > 0) {
-      // Against the neutral itself (the ground truth went through float32).
-      body_moved =
-          std::max(body_moved, (out[f].bottomRows(rest) -
-                                data.target_neutral.positions.bottomRows(rest))
-                                   .rowwise()
-                                   .norm()
-                                   .maxCoeff());
+      const Positions still = data.target_neutral.positions.bottomRows(rest);
+      // Within float32 of the neutral: the rest is meant to hold still.
+      rest_still = rest_still && (data.ground_truth[f].bottomRows(rest) - still)
+                                         .cwiseAbs()
+                                         .maxCoeff() <=
+                                     1e-6 * (1 + still.cwiseAbs().maxCoeff());
+      body_moved = std::max(
+          body_moved,
+          (out[f].bottomRows(rest) - still).rowwise().norm().maxCoeff());
     }
   }
   if (head.size() != out.size() || out.size() != data.ground_truth.size()) {
-    return PerFrameErrors(out, data.ground_truth);  // its error names it
+    return in_mm(PerFrameErrors(out, data.ground_truth));  // its error names it
   }
-  if (body_moved > 0) {
+  if (body_moved > 0 && rest_still) {
     *note = absl::StrCat("the body moved (up to ",
-                         absl::StrFormat("%.3g", body_moved), " mm)");
+                         absl::StrFormat("%.3g", body_moved * data.unit_mm),
+                         " mm)");
   }
-  return PerFrameErrors(head, truth);
+  return in_mm(PerFrameErrors(head, truth));
+}
+
+// Each scored vertex's share of the target's skin area (mm^2), from the
+// faces whose corners are all scored (a production head's inner mouth
+// shares the lips' edge vertices and does not count).
+Eigen::VectorXd ScoredAreas(const EvalCaseData& data) {
+  const Mesh& m = data.target_neutral;
+  const int n =
+      data.scored_vertices < 0 ? m.num_vertices() : data.scored_vertices;
+  PolygonFaces scored;
+  for (int f = 0; f < m.faces.num_faces(); ++f) {
+    const int32_t* c = m.faces.face(f);
+    if (std::all_of(c, c + m.faces.arity(f), [&](int v) { return v < n; }))
+      scored.Add(c, m.faces.arity(f));
+  }
+  return VertexAreas(m.positions.topRows(n), scored) *
+         (data.unit_mm * data.unit_mm);
 }
 
 class Evaluator {
@@ -194,12 +225,16 @@ class Evaluator {
           if (!e.ok()) {
             r.note = "failed: " + std::string(e.status().message());
           } else {
-            r.stats = SummarizeErrors(*e);
+            const std::vector<Eigen::VectorXd> areas(e->size(),
+                                                     ScoredAreas(data));
+            r.stats = SummarizeErrors(*e, areas);
             r.frame_mean_mm = FrameMeans(*e);
             results[m] = *std::move(out);
             errors[m] = *e;
             auto& pool = pooled_[{method.name, info.kind}];
             pool.insert(pool.end(), e->begin(), e->end());
+            auto& weights = pooled_areas_[{method.name, info.kind}];
+            weights.insert(weights.end(), areas.begin(), areas.end());
             ++case_counts_[{method.name, info.kind}];
           }
         }
@@ -238,7 +273,7 @@ class Evaluator {
           row.note = notes_[{m.name, k}];
           if (row.note.empty()) row.note = "n/a";
         } else {
-          row.stats = SummarizeErrors(it->second);
+          row.stats = SummarizeErrors(it->second, pooled_areas_[{m.name, k}]);
           row.cases = case_counts_[{m.name, k}];
         }
         report_.rows.push_back(std::move(row));
@@ -304,6 +339,8 @@ class Evaluator {
   EvalReport report_;
   std::map<std::pair<std::string, std::string>, std::vector<Eigen::VectorXd>>
       pooled_;
+  std::map<std::pair<std::string, std::string>, std::vector<Eigen::VectorXd>>
+      pooled_areas_;  // VertexAreas of each pooled frame's target
   std::map<std::pair<std::string, std::string>, int> case_counts_;
   std::map<std::pair<std::string, std::string>, std::string> notes_;
   std::map<std::string, bool> kinds_;
@@ -556,17 +593,19 @@ std::string EvalReport::Markdown() const {
       "# NFDT evaluation\n\nSource: `", source,
       "`. Per-frame per-vertex Euclidean error to ground truth, millimetres; "
       "statistics pooled over all vertices of all frames (as Table 1 of "
-      "Chandran et al. 2025).\n\n| method | kind | cases | frames | mean | "
-      "median | std |\n|---|---|---:|---:|---:|---:|---:|\n");
+      "Chandran et al. 2025). Area mean: weighted by each vertex's share of "
+      "the skin's area, so it does not change with where a mesher put the "
+      "vertices.\n\n| method | kind | cases | frames | mean | area mean | "
+      "median | std |\n|---|---|---:|---:|---:|---:|---:|---:|\n");
   for (const TableRow& r : rows) {
     if (!r.note.empty()) {
       absl::StrAppend(&md, "| ", r.method, " | ", r.kind, " | - | - | ", r.note,
-                      " | | |\n");
+                      " | | | |\n");
     } else {
       absl::StrAppend(&md, "| ", r.method, " | ", r.kind, " | ", r.cases, " | ",
                       r.stats.frames, " | ", Fmt(r.stats.mean_mm), " | ",
-                      Fmt(r.stats.median_mm), " | ", Fmt(r.stats.std_mm),
-                      " |\n");
+                      Fmt(r.stats.area_mean_mm), " | ", Fmt(r.stats.median_mm),
+                      " | ", Fmt(r.stats.std_mm), " |\n");
     }
   }
   absl::StrAppend(&md,
@@ -595,9 +634,10 @@ std::string EvalReport::Markdown() const {
 
 namespace {
 nlohmann::json StatsJson(const ErrorStats& s) {
-  return {{"mean_mm", s.mean_mm}, {"median_mm", s.median_mm},
-          {"std_mm", s.std_mm},   {"max_mm", s.max_mm},
-          {"frames", s.frames},   {"samples", s.samples}};
+  return {{"mean_mm", s.mean_mm},     {"area_mean_mm", s.area_mean_mm},
+          {"median_mm", s.median_mm}, {"std_mm", s.std_mm},
+          {"max_mm", s.max_mm},       {"frames", s.frames},
+          {"samples", s.samples}};
 }
 }  // namespace
 
@@ -643,7 +683,8 @@ absl::Status WriteReport(const EvalReport& report, const std::string& out_dir) {
 WorldsSummary SummarizeWorlds(const std::vector<EvalReport>& reports) {
   WorldsSummary summary;
   std::vector<std::pair<std::string, std::string>> order;
-  std::map<std::pair<std::string, std::string>, std::vector<double>> means;
+  std::map<std::pair<std::string, std::string>, std::vector<double>> means,
+      area_means;
   std::map<std::pair<std::string, std::string>, std::string> notes;
   for (const EvalReport& r : reports) {
     summary.sources.push_back(r.source);
@@ -653,6 +694,7 @@ WorldsSummary SummarizeWorlds(const std::vector<EvalReport>& reports) {
         order.push_back(key);
       if (row.note.empty()) {
         means[key].push_back(row.stats.mean_mm);
+        area_means[key].push_back(row.stats.area_mean_mm);
       } else if (notes[key].empty()) {
         notes[key] = row.note;
       }
@@ -677,6 +719,7 @@ WorldsSummary SummarizeWorlds(const std::vector<EvalReport>& reports) {
       continue;
     }
     row.mean_mm = mean_of(key.first, key.second);
+    for (double a : area_means[key]) row.area_mean_mm += a / v.size();
     row.min_mm = *std::min_element(v.begin(), v.end());
     row.max_mm = *std::max_element(v.begin(), v.end());
     double ss = 0;
@@ -697,23 +740,25 @@ std::string WorldsSummary::Markdown() const {
       " worlds\n\nPer world: the pooled per-vertex error (mm) of each method "
       "and kind; here their mean over the worlds, the standard deviation "
       "over worlds, the range, and the ratio of the mean to delta's and "
-      "dt's.\n\n");
+      "dt's; area mean: the mean over worlds of the mean weighted by each "
+      "vertex's share of the skin's area.\n\n");
   for (const std::string& s : sources) absl::StrAppend(&md, "- `", s, "`\n");
-  absl::StrAppend(&md,
-                  "\n| method | kind | worlds | mean | std | min | max | / "
-                  "delta | / dt |\n|---|---|---:|---:|---:|---:|---:|---:|---:|"
-                  "\n");
+  absl::StrAppend(
+      &md,
+      "\n| method | kind | worlds | mean | std | min | max | / "
+      "delta | / dt | area mean |\n|---|---|---:|---:|---:|---:|---:"
+      "|---:|---:|---:|\n");
   auto ratio = [](double r) { return r > 0 ? Fmt(r) : std::string("-"); };
   for (const WorldsRow& r : rows) {
     if (r.worlds == 0) {
       absl::StrAppend(&md, "| ", r.method, " | ", r.kind, " | 0 | ", r.note,
-                      " | | | | | |\n");
+                      " | | | | | | |\n");
       continue;
     }
     absl::StrAppend(&md, "| ", r.method, " | ", r.kind, " | ", r.worlds, " | ",
                     Fmt(r.mean_mm), " | ", Fmt(r.std_mm), " | ", Fmt(r.min_mm),
                     " | ", Fmt(r.max_mm), " | ", ratio(r.to_delta), " | ",
-                    ratio(r.to_dt), " |\n");
+                    ratio(r.to_dt), " | ", Fmt(r.area_mean_mm), " |\n");
   }
   return md;
 }
@@ -730,6 +775,7 @@ std::string WorldsSummary::Json() const {
       row["note"] = r.note;
     } else {
       row.update({{"mean_mm", r.mean_mm},
+                  {"area_mean_mm", r.area_mean_mm},
                   {"std_mm", r.std_mm},
                   {"min_mm", r.min_mm},
                   {"max_mm", r.max_mm},

@@ -148,6 +148,7 @@ struct WorldsRow {
   std::string method, kind, note;  // note: every world n/a (the first note)
   int worlds = 0;
   double mean_mm = 0, std_mm = 0, min_mm = 0, max_mm = 0;
+  double area_mean_mm = 0;         // mean over worlds of ErrorStats's
   double to_delta = 0, to_dt = 0;  // 0: no such baseline row
 };
 struct WorldsSummary {

@@ -22,16 +22,17 @@ namespace nfdt::tool {
 namespace {
 
 void PrintTable(const EvalReport& r) {
-  std::printf("%-9s %-21s %6s %7s %9s %9s %9s\n", "method", "kind", "cases",
-              "frames", "mean mm", "median", "std");
+  std::printf("%-9s %-21s %6s %7s %9s %9s %9s %9s\n", "method", "kind", "cases",
+              "frames", "mean mm", "area mm", "median", "std");
   for (const TableRow& row : r.rows) {
     if (!row.note.empty()) {
       std::printf("%-9s %-21s %s\n", row.method.c_str(), row.kind.c_str(),
                   row.note.c_str());
     } else {
-      std::printf("%-9s %-21s %6d %7d %9.3f %9.3f %9.3f\n", row.method.c_str(),
-                  row.kind.c_str(), row.cases, row.stats.frames,
-                  row.stats.mean_mm, row.stats.median_mm, row.stats.std_mm);
+      std::printf("%-9s %-21s %6d %7d %9.3f %9.3f %9.3f %9.3f\n",
+                  row.method.c_str(), row.kind.c_str(), row.cases,
+                  row.stats.frames, row.stats.mean_mm, row.stats.area_mean_mm,
+                  row.stats.median_mm, row.stats.std_mm);
     }
   }
   for (const CaseResult& c : r.cases) {
@@ -43,9 +44,9 @@ void PrintTable(const EvalReport& r) {
 }
 
 void PrintWorldsTable(const WorldsSummary& w) {
-  std::printf("over %zu worlds:\n%-9s %-21s %6s %9s %8s %8s %8s %8s %8s\n",
+  std::printf("over %zu worlds:\n%-9s %-21s %6s %9s %8s %8s %8s %8s %8s %8s\n",
               w.sources.size(), "method", "kind", "worlds", "mean mm", "std",
-              "min", "max", "/delta", "/dt");
+              "min", "max", "/delta", "/dt", "area mm");
   for (const WorldsRow& r : w.rows) {
     if (r.worlds == 0) {
       std::printf("%-9s %-21s %s\n", r.method.c_str(), r.kind.c_str(),
@@ -55,10 +56,10 @@ void PrintWorldsTable(const WorldsSummary& w) {
     auto ratio = [](double x) {
       return x > 0 ? absl::StrFormat("%8.3f", x) : std::string("       -");
     };
-    std::printf("%-9s %-21s %6d %9.3f %8.3f %8.3f %8.3f %s %s\n",
+    std::printf("%-9s %-21s %6d %9.3f %8.3f %8.3f %8.3f %s %s %8.3f\n",
                 r.method.c_str(), r.kind.c_str(), r.worlds, r.mean_mm, r.std_mm,
                 r.min_mm, r.max_mm, ratio(r.to_delta).c_str(),
-                ratio(r.to_dt).c_str());
+                ratio(r.to_dt).c_str(), r.area_mean_mm);
   }
 }
 

@@ -310,7 +310,9 @@ int RunSynth(const std::vector<std::string>& args) {
         data.template_frames = r.template_frames;
         data.ground_truth = r.ground_truth;
         data.scored_vertices = r.scored_vertices;
-        data.delivered = world.eval_cases()[c].on_body;
+        data.delivered =
+            world.eval_cases()[c].on_body || world.eval_cases()[c].production;
+        data.unit_mm = r.unit_mm;
         absl::Status s =
             MakeDirectories(eval_dir + "/" + world.eval_cases()[c].name);
         if (s.ok())

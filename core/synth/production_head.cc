@@ -1,0 +1,222 @@
+#include "core/synth/production_head.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "Eigen/Eigenvalues"
+#include "core/synth/face_model.h"
+#include "core/synth/parts.h"
+
+namespace nfdt::synth {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kMouthRings = 8;  // inner mouth rows from upper to lower lip
+
+bool OnRow(const SurfaceSample& s, double v) {
+  return std::abs(s.v - v) < 1e-12;
+}
+
+Eigen::RowVector3d Mean(const Positions& p, const std::vector<int>& rows) {
+  Eigen::RowVector3d m = Eigen::RowVector3d::Zero();
+  for (int r : rows) m += p.row(r);
+  return m / std::max<size_t>(1, rows.size());
+}
+
+// The mouth cut's columns: lower and upper copy per column (sorted by u)
+// and the single vertices just past each end (the corners).
+struct MouthColumns {
+  std::vector<int> lower, upper;
+  int corner_low_u = -1, corner_high_u = -1;
+};
+
+MouthColumns FindMouth(const Tessellation& tess) {
+  MouthColumns m;
+  std::vector<std::pair<double, int>> lower, upper;
+  for (int i = 0; i < static_cast<int>(tess.samples.size()); ++i) {
+    const SurfaceSample& s = tess.samples[i];
+    if (!OnRow(s, DomainCuts::kMouthV)) continue;
+    if (s.side < 0) lower.push_back({s.u, i});
+    if (s.side > 0) upper.push_back({s.u, i});
+  }
+  std::sort(lower.begin(), lower.end());
+  std::sort(upper.begin(), upper.end());
+  for (const auto& [u, i] : lower) m.lower.push_back(i);
+  for (const auto& [u, i] : upper) m.upper.push_back(i);
+  if (lower.empty()) return m;
+  double below = -1, above = 2;
+  for (int i = 0; i < static_cast<int>(tess.samples.size()); ++i) {
+    const SurfaceSample& s = tess.samples[i];
+    if (!OnRow(s, DomainCuts::kMouthV) || s.side != 0) continue;
+    if (s.u < lower.front().first && s.u > below) {
+      below = s.u;
+      m.corner_low_u = i;
+    }
+    if (s.u > lower.back().first && s.u < above) {
+      above = s.u;
+      m.corner_high_u = i;
+    }
+  }
+  return m;
+}
+
+}  // namespace
+
+ProductionHead::ProductionHead(const Tessellation& tess,
+                               const Positions& face_neutral) {
+  neutral_.positions = face_neutral;
+  neutral_.faces = tess.faces;
+  face_vertices_ = static_cast<int>(face_neutral.rows());
+  const Positions& p = face_neutral;
+  const Eigen::RowVector3d lo = p.colwise().minCoeff();
+  const Eigen::RowVector3d hi = p.colwise().maxCoeff();
+  const double width = hi[0] - lo[0];  // about 145 mm
+  const double size = width / 145;
+
+  // The inner mouth: a pocket from the upper lip's edge back, up behind the
+  // lip, down the back of the mouth and forward to the lower lip's edge,
+  // shallow at the corners and closed there by fans to the corner vertices.
+  const MouthColumns mouth = FindMouth(tess);
+  const int n = static_cast<int>(mouth.lower.size());
+  if (n >= 2 && n == static_cast<int>(mouth.upper.size()) &&
+      mouth.corner_low_u >= 0 && mouth.corner_high_u >= 0) {
+    const double mouth_width =
+        (p.row(mouth.corner_high_u) - p.row(mouth.corner_low_u)).norm();
+    const double depth = 0.35 * mouth_width, height = 0.2 * mouth_width;
+    const int first = face_vertices_;
+    const int interior = kMouthRings - 1;
+    neutral_.positions.conservativeResize(first + n * interior, 3);
+    auto grid = [&](int i, int m) {
+      if (m == 0) return mouth.upper[i];
+      if (m == kMouthRings) return mouth.lower[i];
+      return first + i * interior + (m - 1);
+    };
+    for (int i = 0; i < n; ++i) {
+      const double x =
+          (tess.samples[mouth.lower[i]].u - 0.5) / DomainCuts::kMouthHalfU;
+      const double profile = std::sqrt(std::max(0.0, 1 - x * x));
+      const Eigen::RowVector3d up = p.row(mouth.upper[i]);
+      const Eigen::RowVector3d down = p.row(mouth.lower[i]);
+      for (int m = 1; m < kMouthRings; ++m) {
+        const double theta = kPi * m / kMouthRings;
+        const double c = 0.5 * (1 + std::cos(theta));
+        neutral_.positions.row(grid(i, m)) =
+            c * up + (1 - c) * down +
+            profile * Eigen::RowVector3d(0, height * std::sin(2 * theta),
+                                         -depth * std::sin(theta));
+        followers_.push_back(
+            {grid(i, m), mouth.upper[i], mouth.lower[i], c, 1 - c});
+      }
+    }
+    // Seen from the mouth's air: the skin crosses each lip edge into it.
+    for (int i = 0; i + 1 < n; ++i) {
+      for (int m = 0; m < kMouthRings; ++m) {
+        neutral_.faces.Add(
+            {grid(i, m + 1), grid(i + 1, m + 1), grid(i + 1, m), grid(i, m)});
+      }
+    }
+    for (int m = 0; m < kMouthRings; ++m) {
+      neutral_.faces.Add({mouth.corner_low_u, grid(0, m + 1), grid(0, m)});
+      neutral_.faces.Add(
+          {mouth.corner_high_u, grid(n - 1, m), grid(n - 1, m + 1)});
+    }
+    inner_mouth_vertices_ = n * interior;
+  }
+
+  // Eyeballs: a sphere behind each eye opening, its front 1.5 mm behind the
+  // opening's centre along the opening's normal.
+  for (int eye = 0; eye < 2; ++eye) {
+    std::vector<int> rim;
+    for (int i = 0; i < face_vertices_; ++i) {
+      const SurfaceSample& s = tess.samples[i];
+      if (OnRow(s, DomainCuts::kEyeV) && s.side != 0 &&
+          (s.u > 0.5) == (eye == 0)) {
+        rim.push_back(i);
+      }
+    }
+    if (rim.size() < 3) continue;
+    const Eigen::RowVector3d centre = Mean(p, rim);
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (int r : rim) {
+      const Eigen::Vector3d d = (p.row(r) - centre).transpose();
+      cov += d * d.transpose();
+    }
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(cov);
+    Eigen::RowVector3d normal = solver.eigenvectors().col(0).transpose();
+    if (normal[2] < 0) normal = -normal;
+    const double radius = 12 * size;
+    AppendEllipsoid(centre - (radius + 1.5) * normal,
+                    Eigen::RowVector3d::Constant(radius), 12, 16, &neutral_);
+  }
+
+  // Teeth: an upper and a lower row along an arch behind the lips.
+  if (n >= 2 && mouth.corner_low_u >= 0 && mouth.corner_high_u >= 0) {
+    std::vector<int> middle;
+    for (int i = 0; i < n; ++i) {
+      const double x =
+          (tess.samples[mouth.lower[i]].u - 0.5) / DomainCuts::kMouthHalfU;
+      if (std::abs(x) < 0.3) {
+        middle.push_back(mouth.lower[i]);
+        middle.push_back(mouth.upper[i]);
+      }
+    }
+    if (middle.empty()) middle = {mouth.lower[n / 2], mouth.upper[n / 2]};
+    const Eigen::RowVector3d lips = Mean(p, middle);
+    const double x_mid =
+        0.5 * (p(mouth.corner_low_u, 0) + p(mouth.corner_high_u, 0));
+    const double half =
+        0.42 * (p.row(mouth.corner_high_u) - p.row(mouth.corner_low_u)).norm();
+    std::vector<Eigen::RowVector3d> arch, outward;
+    const int points = 11;
+    for (int k = 0; k < points; ++k) {
+      const double t = -1 + 2.0 * k / (points - 1);
+      const double back = 16 * size;
+      arch.push_back(Eigen::RowVector3d(x_mid + t * half, 0,
+                                        lips[2] - 8 * size - back * t * t));
+      outward.push_back(Eigen::RowVector3d(2 * back * t, 0, half).normalized());
+    }
+    const double gap = 0.4 * size, tall = 8 * size, thick = 6 * size;
+    AppendSweptBar(arch, outward, lips[1] + gap, lips[1] + tall, thick,
+                   &neutral_);
+    const int lower_first = static_cast<int>(neutral_.positions.rows());
+    AppendSweptBar(arch, outward, lips[1] - tall, lips[1] - gap, thick,
+                   &neutral_);
+    // The lower row rides with the lower lip's middle.
+    int anchor = mouth.lower[0];
+    for (int i : mouth.lower) {
+      if (std::abs(tess.samples[i].u - 0.5) <
+          std::abs(tess.samples[anchor].u - 0.5)) {
+        anchor = i;
+      }
+    }
+    for (int v = lower_first; v < neutral_.positions.rows(); ++v)
+      followers_.push_back({v, anchor, -1, 1, 0});
+  }
+
+  // The cranium behind the face's rim and a neck down to a cut, as on the
+  // simple body (body.h) but without the torso: a head as delivered.
+  const double cx = 0.5 * (lo[0] + hi[0]);
+  const double chin = lo[1];
+  const double rim = lo[2];
+  AppendEllipsoid(
+      Eigen::RowVector3d(cx, chin + 0.86 * width, rim - 0.3 * width),
+      Eigen::RowVector3d(0.55 * width, 0.8 * width, 0.6 * width), 16, 24,
+      &neutral_);
+  AppendTube(Eigen::RowVector3d(cx, 0, rim - 0.25 * width), 0.36 * width,
+             0.36 * width, chin + 0.35 * width, chin - 0.45 * width, 6, 20,
+             &neutral_);
+}
+
+Positions ProductionHead::Pose(const Positions& face) const {
+  Positions out = neutral_.positions;
+  out.topRows(face_vertices_) = face;
+  const Positions& rest = neutral_.positions;
+  for (const Follower& f : followers_) {
+    Eigen::RowVector3d d = f.wa * (face.row(f.a) - rest.row(f.a));
+    if (f.b >= 0) d += f.wb * (face.row(f.b) - rest.row(f.b));
+    out.row(f.vertex) += d;
+  }
+  return out;
+}
+
+}  // namespace nfdt::synth
