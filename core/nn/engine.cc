@@ -6,6 +6,7 @@
 #include <numeric>
 #include <unordered_map>
 
+#include "Eigen/Geometry"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/base/hash.h"
@@ -31,10 +32,14 @@ absl::Status EngineOptions::Validate() const {
 
 namespace {
 
-// The prior on TargetOptions::prior_placement's shift, millimetres per axis
-// (IdentityPrior::FitShift): chosen on the validation people's body cases
-// among 0.25, 0.5, 1, 2, 4 and none (core/nn/README.md).
-constexpr double kPlacementShiftSdMm = 1.0;
+// The prior on TargetOptions::prior_placement's correction
+// (IdentityPrior::FitPlacement): the shift's 1 mm per axis chosen on the
+// validation people's body cases among 0.25, 0.5, 1, 2, 4 mm and none; the
+// turn's 0.5 degrees on their body and production cases among 0.125, 0.25,
+// 0.5, 1, 2 and 4 (core/nn/README.md).
+constexpr nn::PlacementPrior kPlacementPrior{/*shift_sd_mm=*/1.0,
+                                             /*turn_sd_deg=*/0.5,
+                                             /*rounds=*/3};
 
 using nn::FeaturesF;
 
@@ -351,22 +356,31 @@ class TorchEngine : public Engine {
   }
 
   // TargetOptions::prior_placement: a delivered target of another topology
-  // shifted where the prior's model of neutrals puts it
-  // (IdentityPrior::FitShift): `placed` and the way its displacements go
-  // back (a translation: only the former); the report says by how much.
+  // shifted and turned where the prior's model of neutrals puts it
+  // (IdentityPrior::FitPlacement): `placed` and the placement its
+  // displacements go back through; the report says by how much.
   absl::Status RefinePlacement(Positions* placed, Target* target) {
     NFDT_ASSIGN_OR_RETURN(
-        const Eigen::RowVector3d shift,
-        model_.prior.FitShift(target->at_tokens,
-                              *placed - target->template_at_tokens,
-                              model_.template_rig.neutral.positions,
-                              kPlacementShiftSdMm, nullptr));
-    placed->rowwise() += shift;
-    target->at_tokens.placement.translation += shift;
+        const nn::PlacementCorrection fix,
+        model_.prior.FitPlacement(
+            target->at_tokens, *placed - target->template_at_tokens,
+            model_.template_rig.neutral.positions, kPlacementPrior, nullptr));
+    for (Eigen::Index j = 0; j < placed->rows(); ++j)
+      placed->row(j) =
+          (fix.turn * (placed->row(j) - fix.pivot).transpose()).transpose() +
+          fix.pivot + fix.shift;
+    // The displacements go back through the placement: turn it as well.
+    Similarity& p = target->at_tokens.placement;
+    p.rotation = fix.turn * p.rotation;
+    p.translation =
+        (fix.turn * (p.translation - fix.pivot).transpose()).transpose() +
+        fix.pivot + fix.shift;
+    const Eigen::AngleAxisd turned(fix.turn);
     target->report += absl::StrFormat(
-        "; placement shifted by the identity prior: %.2f mm (%.2f, %.2f, "
-        "%.2f)",
-        shift.norm(), shift[0], shift[1], shift[2]);
+        "; placement moved by the identity prior: %.2f mm (%.2f, %.2f, "
+        "%.2f), turned %.2f degrees",
+        fix.shift.norm(), fix.shift[0], fix.shift[1], fix.shift[2],
+        turned.angle() * 180 / 3.14159265358979323846);
     return absl::OkStatus();
   }
 

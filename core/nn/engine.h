@@ -76,9 +76,9 @@ struct TargetOptions {
   // face's motion (CorrespondenceOptions::smooth_extension); false: fade
   // the closest points' motion out.
   bool smooth_extension = true;
-  // With a model that has an identity prior, shift a delivered target of
-  // another topology where the prior's model of neutrals puts it
-  // (IdentityPrior::FitShift) before the prior and the network read it;
+  // With a model that has an identity prior, shift and turn a delivered
+  // target of another topology where the prior's model of neutrals puts it
+  // (IdentityPrior::FitPlacement) before the prior and the network read it;
   // not for keep_pose targets.
   bool prior_placement = true;
 };

@@ -6,6 +6,7 @@
 
 #include "Eigen/Cholesky"
 #include "Eigen/Eigenvalues"
+#include "Eigen/Geometry"
 #include "absl/strings/str_cat.h"
 #include "core/base/parallel.h"
 #include "core/base/status_macros.h"
@@ -105,9 +106,11 @@ void NormalOffsetEquations(const IdentityPrior& prior, const Correspondence& c,
 // per token, so the first fit's residual energy is weighed as that of k
 // independent numbers (its variance per token times n / k), which shrinks
 // the components the correspondence cannot resolve.
+// `extra_variance`: the prior variance of each unknown past k (> 0), or
+// empty / <= 0 for free ones.
 Eigen::VectorXd SolveCode(const Eigen::MatrixXd& e, const Eigen::VectorXd& b,
                           int k, double residual_mm2,
-                          double extra_variance = 0) {
+                          const Eigen::VectorXd& extra_variance = {}) {
   const Eigen::Index n = e.rows(), unknowns = e.cols();
   const Eigen::MatrixXd normal_eq = e.transpose() * e;
   const Eigen::VectorXd rhs = e.transpose() * b;
@@ -115,8 +118,11 @@ Eigen::VectorXd SolveCode(const Eigen::MatrixXd& e, const Eigen::VectorXd& b,
   auto solve = [&](double lambda) -> Eigen::VectorXd {
     Eigen::MatrixXd a = normal_eq;
     a.diagonal().head(k).array() += lambda;
-    a.diagonal().tail(unknowns - k).array() +=
-        extra_variance > 0 ? lambda / extra_variance : free_damping;
+    for (Eigen::Index u = k; u < unknowns; ++u) {
+      const double var =
+          u - k < extra_variance.size() ? extra_variance[u - k] : 0.0;
+      a(u, u) += var > 0 ? lambda / var : free_damping;
+    }
     return a.llt().solve(rhs);
   };
   Eigen::VectorXd x = solve(residual_mm2);
@@ -156,40 +162,93 @@ absl::StatusOr<Eigen::VectorXf> IdentityPrior::CodeThrough(
   return SolveCode(e, b, rank(), residual_mm2).cast<float>();
 }
 
-absl::StatusOr<Eigen::RowVector3d> IdentityPrior::FitShift(
+absl::StatusOr<PlacementCorrection> IdentityPrior::FitPlacement(
     const Correspondence& c, const Positions& offsets,
-    const Positions& template_neutral, double shift_sd_mm,
+    const Positions& template_neutral, const PlacementPrior& placement_prior,
     Eigen::VectorXf* code) const {
   NFDT_RETURN_IF_ERROR(CheckCodeInput(*this, c, offsets, template_neutral));
-  if (!(shift_sd_mm >= 0) || !std::isfinite(shift_sd_mm))
+  const double shift_sd = placement_prior.shift_sd_mm;
+  const double turn_sd_deg = placement_prior.turn_sd_deg;
+  if (!(shift_sd >= 0) || !(turn_sd_deg >= 0) || !std::isfinite(shift_sd) ||
+      !std::isfinite(turn_sd_deg) || placement_prior.rounds < 1)
     return absl::InvalidArgumentError(
-        "identity prior: the shift's standard deviation must be finite and "
-        ">= 0");
-  Eigen::MatrixXd e;
-  Eigen::VectorXd b;
-  Positions weighted_normals;
-  NormalOffsetEquations(*this, c, offsets, template_neutral, &e, &b,
-                        &weighted_normals);
+        "identity prior: the placement's standard deviations must be finite "
+        "and >= 0, and its rounds >= 1");
+  NFDT_ASSIGN_OR_RETURN(const Positions at,
+                        c.InterpolatePositions(template_neutral));
+  const int k = rank();
+  const Eigen::Index n = offsets.rows();
   // Only the tokens the template covers fully take part: past its face (a
   // real head's neck, scalp and ears, where coverage fades) the offsets
   // along the template's normals are tens of millimetres and say nothing
   // of where the face stands.
-  if (c.coverage.size() == e.rows()) {
-    for (Eigen::Index j = 0; j < e.rows(); ++j) {
-      if (c.coverage[j] >= 1) continue;
-      e.row(j).setZero();
-      b[j] = 0;
-      weighted_normals.row(j).setZero();
+  auto takes_part = [&](Eigen::Index j) {
+    return c.coverage.size() != n || c.coverage[j] >= 1;
+  };
+  PlacementCorrection out;
+  double count = 0;
+  for (Eigen::Index j = 0; j < n; ++j) {
+    if (!takes_part(j)) continue;
+    out.pivot += offsets.row(j) + at.row(j);
+    count += 1;
+  }
+  if (count > 0) out.pivot /= count;
+  const bool turns = turn_sd_deg > 0;
+  const int extra = turns ? 6 : 3;
+  const double turn_sd = turn_sd_deg * 3.14159265358979323846 / 180;
+  Eigen::VectorXd variance(extra);
+  variance.head(3).setConstant(shift_sd * shift_sd);  // 0: free
+  if (turns) variance.tail(3).setConstant(turn_sd * turn_sd);
+  const int rounds = turns ? placement_prior.rounds : 1;  // linear without
+  Eigen::VectorXd x;
+  for (int round = 0; round < rounds; ++round) {
+    // The tokens where the correction so far puts them.
+    Positions placed = offsets + at;
+    for (Eigen::Index j = 0; j < n; ++j)
+      placed.row(j) =
+          (out.turn * (placed.row(j) - out.pivot).transpose()).transpose() +
+          out.pivot + out.shift;
+    Eigen::MatrixXd e;
+    Eigen::VectorXd b;
+    Positions weighted_normals;
+    NormalOffsetEquations(*this, c, placed - at, template_neutral, &e, &b,
+                          &weighted_normals);
+    // Per token: its normal offset moves by n.(shift + turn x (p - pivot)).
+    Eigen::MatrixXd joint = Eigen::MatrixXd::Zero(n, k + extra);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      if (!takes_part(j)) {
+        b[j] = 0;
+        continue;
+      }
+      const Eigen::Vector3d wn = weighted_normals.row(j).transpose();
+      joint.block(j, 0, 1, k) = e.row(j);
+      joint.block<1, 3>(j, k) = -wn.transpose();
+      if (turns) {
+        const Eigen::Vector3d r = (placed.row(j) - out.pivot).transpose();
+        joint.block<1, 3>(j, k + 3) = -r.cross(wn).transpose();
+      }
+    }
+    // The prior is on the whole correction: solve for it (the step plus
+    // what the earlier rounds moved), then take the step.
+    Eigen::VectorXd so_far(extra);
+    so_far.head(3) = out.shift.transpose();
+    if (turns) {
+      const Eigen::AngleAxisd turned(out.turn);
+      so_far.tail(3) = turned.angle() * turned.axis();
+    }
+    b += joint.rightCols(extra) * so_far;
+    x = SolveCode(joint, b, k, residual_mm2, variance);
+    const Eigen::VectorXd step = x.tail(extra) - so_far;
+    out.shift += step.head<3>().transpose();
+    if (turns && step.tail<3>().norm() > 0) {
+      const Eigen::Vector3d omega = step.tail<3>();
+      out.turn = Eigen::AngleAxisd(omega.norm(), omega.normalized())
+                     .toRotationMatrix() *
+                 out.turn;
     }
   }
-  const int k = rank();
-  Eigen::MatrixXd joint(e.rows(), k + 3);
-  joint.leftCols(k) = e;
-  joint.rightCols(3) = -weighted_normals;
-  const Eigen::VectorXd x =
-      SolveCode(joint, b, k, residual_mm2, shift_sd_mm * shift_sd_mm);
   if (code != nullptr) *code = x.head(k).cast<float>();
-  return Eigen::RowVector3d(x.tail<3>().transpose());
+  return out;
 }
 
 VertexMaps IdentityPrior::Maps(const Eigen::VectorXf& code) const {

@@ -73,6 +73,21 @@ struct IdentityPriorSummary {
   double seconds = 0;
 };
 
+// IdentityPrior::FitPlacement's prior on a delivered target's placement.
+struct PlacementPrior {
+  double shift_sd_mm = 1;  // per axis; 0: the shift is free
+  double turn_sd_deg = 0;  // per axis of the rotation vector; 0: no turn
+  int rounds = 3;          // Gauss-Newton rounds of the linearised turn
+};
+
+// Where FitPlacement moves a delivered target's tokens (template frame):
+// x -> turn * (x - pivot) + pivot + shift.
+struct PlacementCorrection {
+  Eigen::Matrix3d turn = Eigen::Matrix3d::Identity();
+  Eigen::RowVector3d pivot = Eigen::RowVector3d::Zero();  // mm
+  Eigen::RowVector3d shift = Eigen::RowVector3d::Zero();  // mm
+};
+
 struct IdentityPrior {
   Eigen::VectorXf mean;   // 3V: mean training offset S0 - T0, mm
   RowMatrixF directions;  // K by 3V, orthonormal rows
@@ -108,23 +123,23 @@ struct IdentityPrior {
       const Correspondence& correspondence, const Positions& offsets,
       const Positions& template_neutral) const;
   // A delivered target's placement refined against the prior's model of
-  // neutrals: the shift t (template frame, millimetres) and the code z
-  // fitted together, as CodeThrough fits z alone, to `offsets` + t (the
-  // target's tokens placed in the template frame less the template there,
-  // #tokens by 3 mm): the offsets along the template's normal that the model
-  // puts there for z, z against N(0, 1), t against N(0, shift_sd_mm^2) per
-  // axis (0: t free), over the tokens of coverage 1 (the template's face,
-  // not a real head's neck or scalp past it). The alignment of two
-  // different faces leaves the target shifted by a millimetre or so from
-  // where every training person stood; the shift puts it back. A head far
-  // from the people the prior was fitted on (a real one, for a prior of the
-  // synthetic world) asks for tens of millimetres when t is free: the prior
-  // on t keeps it to what a misplacement is. Returns t (the tokens go to
-  // placed + t); `code` gets z when given. INVALID_ARGUMENT on mismatched
-  // rows or a negative shift_sd_mm.
-  absl::StatusOr<Eigen::RowVector3d> FitShift(
+  // neutrals: a shift t and a turn R about the tokens' mean c (template
+  // frame) fitted together with the code z, as CodeThrough fits z alone, to
+  // the tokens moved to R (p - c) + c + t, where p = the template at the
+  // tokens + `offsets` (the target's tokens placed in the template frame
+  // less the template there, #tokens by 3 mm): the offsets along the
+  // template's normal that the model puts there for z, z against N(0, 1),
+  // over the tokens of coverage 1 (the template's face, not a real head's
+  // neck or scalp past it). The alignment of two different faces leaves
+  // the target a millimetre or so and a fraction of a degree from where
+  // every training person stood; this puts it back. A head far from the
+  // people the prior was fitted on (a real one, for a prior of the
+  // synthetic world) asks for tens of millimetres when t is free: the
+  // prior on the placement keeps it to what a misplacement is. `code` gets
+  // z when given. INVALID_ARGUMENT on mismatched rows or bad priors.
+  absl::StatusOr<PlacementCorrection> FitPlacement(
       const Correspondence& correspondence, const Positions& offsets,
-      const Positions& template_neutral, double shift_sd_mm,
+      const Positions& template_neutral, const PlacementPrior& prior,
       Eigen::VectorXf* code) const;
   // A_v(z) at every template vertex, #V by 9.
   VertexMaps Maps(const Eigen::VectorXf& code) const;

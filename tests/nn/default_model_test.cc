@@ -303,11 +303,11 @@ TEST(DefaultModelTest, AFaceOnAWholeBodyMovesAsTheFaceAlone) {
 // error on the heads stays within 1.15 times its error on the irregular
 // faces, by the area mean (metrics.h): the production mesh is about three
 // times as dense at the mouth and eyes, where errors are largest, so the
-// per-vertex mean weighs those more (measured 1.06 by area, 1.27 per vertex;
-// on the three test worlds 1.095 and 1.30, README.md). Through the same heads
-// the model also passes issue 26's shape checks: jawOpen parts the lips by at
-// least 70% of the template's opening at the head's size, eyeBlink closes at
-// least 80% of each lid's gap, and no skin triangle flips.
+// per-vertex mean weighs those more (measured 1.025 by area, 1.24 per
+// vertex; on the three test worlds 1.03 and 1.24, README.md). Through the same
+// heads the model also passes issue 26's shape checks: jawOpen parts the lips
+// by at least 70% of the template's opening at the head's size, eyeBlink closes
+// at least 80% of each lid's gap, and no skin triangle flips.
 TEST(DefaultModelTest, AProductionHeadMovesAsWellAsAnIrregularFace) {
   ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine, LoadDefaultModel());
   synth::WorldOptions o;

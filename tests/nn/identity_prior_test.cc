@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <random>
 
+#include "Eigen/Geometry"
 #include "core/geometry/correspondence.h"
 #include "gtest/gtest.h"
 #include "tests/testing/status_matchers.h"
@@ -14,6 +15,8 @@
 
 namespace nfdt::nn {
 namespace {
+
+constexpr double kPi = 3.14159265358979323846;
 
 using ::nfdt::testing::GridPatch;
 using ::nfdt::testing::StatusIs;
@@ -153,11 +156,12 @@ TEST(IdentityPriorTest, FitRecoversAMapLinearInTheNeutralsComponents) {
                        HasSubstr("5 offsets for 144")));
 }
 
-// A new person delivered shifted from where the training people stood (as
-// the alignment of two different faces leaves one): the shift fitted with
-// the code puts them back, and the code is the one of their unshifted
-// neutral, where the code alone reads part of the shift as identity.
-TEST(IdentityPriorTest, FitShiftPutsBackAShiftedPerson) {
+// A new person delivered shifted and turned from where the training people
+// stood (as the alignment of two different faces leaves one): the
+// placement fitted with the code puts them back, and the code is the one of
+// their neutral in place, where the code alone reads part of the
+// misplacement as identity.
+TEST(IdentityPriorTest, FitPlacementPutsBackAShiftedAndTurnedPerson) {
   const Mesh tmpl = GridPatch(7);
   People people;
   ASSERT_OK_AND_ASSIGN(IdentityPrior prior,
@@ -171,41 +175,82 @@ TEST(IdentityPriorTest, FitShiftPutsBackAShiftedPerson) {
     offsets.row(v) = Offset(other.positions.row(v), c);
   ASSERT_OK_AND_ASSIGN(const Eigen::VectorXf in_place,
                        prior.CodeThrough(corr, offsets, tmpl.positions));
+  ASSERT_OK_AND_ASSIGN(const Positions at,
+                       corr.InterpolatePositions(tmpl.positions));
+  // Misplaced: turned 1.5 degrees about x and y through the patch's middle,
+  // then shifted.
+  const Eigen::Matrix3d turn =
+      (Eigen::AngleAxisd(1.5 * kPi / 180, Eigen::Vector3d::UnitX()) *
+       Eigen::AngleAxisd(-1.0 * kPi / 180, Eigen::Vector3d::UnitY()))
+          .toRotationMatrix();
   const Eigen::RowVector3d shift(0.4, -0.3, 1.5);
-  const Positions shifted = offsets.rowwise() + shift;
+  const Eigen::RowVector3d middle = (offsets + at).colwise().mean();
+  Positions misplaced(offsets.rows(), 3);
+  for (Eigen::Index v = 0; v < offsets.rows(); ++v)
+    misplaced.row(v) =
+        (turn * (offsets.row(v) + at.row(v) - middle).transpose()).transpose() +
+        middle + shift - at.row(v);
   ASSERT_OK_AND_ASSIGN(const Eigen::VectorXf naive,
-                       prior.CodeThrough(corr, shifted, tmpl.positions));
+                       prior.CodeThrough(corr, misplaced, tmpl.positions));
   Eigen::VectorXf fitted;
-  ASSERT_OK_AND_ASSIGN(const Eigen::RowVector3d back,
-                       prior.FitShift(corr, shifted, tmpl.positions,
-                                      /*shift_sd_mm=*/0, &fitted));
+  PlacementPrior free_placement;
+  free_placement.shift_sd_mm = 0;   // free
+  free_placement.turn_sd_deg = 10;  // far wider than the turn
+  ASSERT_OK_AND_ASSIGN(const PlacementCorrection back,
+                       prior.FitPlacement(corr, misplaced, tmpl.positions,
+                                          free_placement, &fitted));
+  // Where the correction puts the person against where they stood.
+  double worst = 0;
+  for (Eigen::Index v = 0; v < offsets.rows(); ++v) {
+    const Eigen::RowVector3d p = misplaced.row(v) + at.row(v);
+    const Eigen::RowVector3d put =
+        (back.turn * (p - back.pivot).transpose()).transpose() + back.pivot +
+        back.shift;
+    worst = std::max(worst, (put - offsets.row(v) - at.row(v)).norm());
+  }
+  const double turned = Eigen::AngleAxisd(back.turn * turn).angle() * 180 / kPi;
   std::printf(
-      "shift (%.3f, %.3f, %.3f) mm put back by (%.3f, %.3f, %.3f); code in "
-      "place (%.4f, %.4f), shifted (%.4f, %.4f), with the shift fitted "
-      "(%.4f, %.4f)\n",
-      shift[0], shift[1], shift[2], back[0], back[1], back[2], in_place[0],
-      in_place[1], naive[0], naive[1], fitted[0], fitted[1]);
-  // Measured: put back within 0.06 mm, the code within 0.023 of the one in
-  // place, the code alone 0.81 off.
-  EXPECT_LT((back + shift).norm(), 0.1);
+      "misplaced by 1.5 / 1 degrees and %.2f mm: put back to within %.3f mm "
+      "(%.3f degrees left); code in place (%.4f, %.4f), misplaced (%.4f, "
+      "%.4f), with the placement fitted (%.4f, %.4f)\n",
+      shift.norm(), worst, turned, in_place[0], in_place[1], naive[0], naive[1],
+      fitted[0], fitted[1]);
+  // Measured: within 0.149 mm, 0.129 degrees left (the prior's two people
+  // numbers tilt the patch a little too), the code within 0.026.
+  EXPECT_LT(worst, 0.3);
+  EXPECT_LT(turned, 0.3);
   EXPECT_LT((fitted - in_place).cwiseAbs().maxCoeff(), 0.05);
   EXPECT_GT((naive - in_place).cwiseAbs().maxCoeff(), 0.3);
-  // With a prior on the shift much narrower than the fit's noise allows
-  // (the noise here is tiny: the people are exactly the prior's), it is
-  // held near zero.
+  // A shift alone (no turn fitted): put back as well.
+  PlacementPrior shift_only;
+  shift_only.shift_sd_mm = 0;
+  const Positions shifted = offsets.rowwise() + shift;
   ASSERT_OK_AND_ASSIGN(
-      const Eigen::RowVector3d held,
-      prior.FitShift(corr, shifted, tmpl.positions, 1e-5, nullptr));
-  std::printf("with a prior of 1e-5 mm on the shift: %.4f mm\n", held.norm());
-  EXPECT_LT(held.norm(), 0.5 * shift.norm());
-  EXPECT_THAT(prior.FitShift(corr, shifted, tmpl.positions, -1, nullptr)
+      const PlacementCorrection unshifted,
+      prior.FitPlacement(corr, shifted, tmpl.positions, shift_only, nullptr));
+  EXPECT_LT((unshifted.shift + shift).norm(), 0.1);
+  EXPECT_TRUE(unshifted.turn.isIdentity());
+  // With priors much narrower than the fit's noise allows (the noise here
+  // is tiny: the people are exactly the prior's), the correction is held
+  // near none.
+  PlacementPrior narrow;
+  narrow.shift_sd_mm = 1e-5;
+  narrow.turn_sd_deg = 1e-5;
+  ASSERT_OK_AND_ASSIGN(
+      const PlacementCorrection held,
+      prior.FitPlacement(corr, misplaced, tmpl.positions, narrow, nullptr));
+  EXPECT_LT(held.shift.norm(), 0.5 * shift.norm());
+  EXPECT_LT(Eigen::AngleAxisd(held.turn).angle() * 180 / kPi, 0.5);
+  PlacementPrior bad;
+  bad.turn_sd_deg = -1;
+  EXPECT_THAT(prior.FitPlacement(corr, misplaced, tmpl.positions, bad, nullptr)
                   .status()
                   .code(),
               absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(
-      prior.FitShift(corr, shifted.topRows(3), tmpl.positions, 0, nullptr),
-      StatusIs(absl::StatusCode::kInvalidArgument,
-               HasSubstr("3 offsets for 144")));
+  EXPECT_THAT(prior.FitPlacement(corr, misplaced.topRows(3), tmpl.positions,
+                                 free_placement, nullptr),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("3 offsets for 144")));
 }
 
 TEST(IdentityPriorTest, BadDataAndBadPartsAreClearErrors) {

@@ -56,10 +56,10 @@ struct EngineFlags {
                "--smooth-extension=false fades the motion out from 5 to 40 "
                "mm instead");
     flags.Bool("prior-placement", &prior_placement,
-               "with a model that has an identity prior: shift the target "
-               "(another topology) where the prior's model of neutrals puts "
-               "it before the model reads it; --prior-placement=false keeps "
-               "the alignment's placement");
+               "with a model that has an identity prior: shift and turn the "
+               "target (another topology) where the prior's model of "
+               "neutrals puts it before the model reads it; "
+               "--prior-placement=false keeps the alignment's placement");
     flags.Bool("map-template", &map_template,
                "frames authored against another neutral of the model's "
                "topology: move them onto the model's template (frame - given "
