@@ -466,7 +466,8 @@ TEST(WorldTest, DeltaTransferIsClearlyWrongOnTheEvalSet) {
   std::map<std::string, long> kind_count;
   for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
     const EvalCaseSpec& spec = world.eval_cases()[c];
-    if (spec.irregular || spec.on_body) continue;  // other topologies
+    if (spec.irregular || spec.on_body || spec.production)
+      continue;  // other topologies
     const EvalCaseResult r = world.GenerateEvalCase(c);
     const Positions& s0 = r.target_neutral.positions;
     for (size_t f = 0; f < r.ground_truth.size(); ++f) {

@@ -185,7 +185,10 @@ absl::Status WriteManifest(const World& world, int test_world,
          {"kind", c.kind},
          {"subject", c.subject},
          {"folder", "eval/" + c.name},
-         {"target_topology", c.irregular ? "irregular" : "template"},
+         {"target_topology", c.production  ? "production"
+                             : c.irregular ? "irregular"
+                             : c.on_body   ? "template, on a body"
+                                           : "template"},
          {"template_frames", c.linear_template ? "linear_blend" : "model"},
          {"frames", c.frames.size()},
          {"activations", FramesJson(c.frames)}});
