@@ -38,6 +38,29 @@ expect 1 "$work/rig" \
   datagen --template "$work/rig" --database "$work/db" --out "$work/ds"
 expect 1 "$work/none" \
   train --dataset "$work/none" --out "$work/m.nfdt" --quiet
+# Shapes side by side: one PNG with a titled panel per mesh; a title per
+# mesh or none.
+printf 'v 0 0 0\nv 10 0 0\nv 0 10 0\nv 10 10 2\nf 1 2 4 3\n' >"$work/a.obj"
+printf 'v 0 0 1\nv 10 0 0\nv 0 10 0\nv 10 10 4\nf 1 2 4 3\n' >"$work/b.obj"
+for args in "--mesh $work/a.obj --out $work/one.png" \
+  "--mesh $work/a.obj,$work/b.obj --titles kit,nfdt --out $work/two.png"; do
+  # shellcheck disable=SC2086  # the words are the flags
+  if ! "$nfdt" render $args --width 64 --height 64 >/dev/null 2>"$work/err"; then
+    echo "FAIL: nfdt render $args: $(cat "$work/err")" >&2
+    failures=$((failures + 1))
+  fi
+done
+one=$(od -An -tu1 -j16 -N4 "$work/one.png" | awk '{print $1*16777216+$2*65536+$3*256+$4}')
+two=$(od -An -tu1 -j16 -N4 "$work/two.png" | awk '{print $1*16777216+$2*65536+$3*256+$4}')
+if [ "$one" != 64 ] || [ "$two" -le 128 ]; then
+  echo "FAIL: render widths $one (want 64) and $two (want > 128)" >&2
+  failures=$((failures + 1))
+fi
+expect 2 "--titles: 1 titles for 2 meshes" \
+  render --mesh "$work/a.obj,$work/b.obj" --titles "kit" \
+  --out "$work/bad.png"
+expect 1 "$work/none.obj" \
+  render --mesh "$work/a.obj,$work/none.obj" --out "$work/bad.png"
 
 [ "$failures" -eq 0 ] && echo "nfdt exit codes: all as documented"
 exit "$failures"

@@ -2,8 +2,10 @@
 // frames the template, the ground truth and each method's result side by
 // side, results coloured by their error (0-10 mm, colour bar), from an eval
 // case (--case) or from files.
+#include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -59,8 +61,14 @@ int RunRender(const std::vector<std::string>& args) {
   double max_error_mm = 10, yaw_degrees = 0;
   bool head = false;
   std::string frame_path;
+  std::string titles;
   flags.String("mesh", &mesh_path,
-               "render this one mesh, shaded, to --out (a .png)");
+               "render this mesh, shaded, to --out (a .png); several, "
+               "comma-separated, render side by side at one scale (shapes "
+               "of one character: the kit's own and a transfer's)");
+  flags.String("titles", &titles,
+               "with several --mesh: comma-separated panel titles (default: "
+               "the files' names)");
   flags.Bool("head", &head,
              "with --mesh: frame the head (found as registration finds it "
              "on a whole body, core/geometry/head_region.h), face to the "
@@ -102,10 +110,22 @@ int RunRender(const std::vector<std::string>& args) {
   if (absl::Status s = render.Validate(); !s.ok()) return Fail(s);
 
   if (!mesh_path.empty()) {
-    absl::StatusOr<Mesh> mesh = ReadMesh(mesh_path);
-    if (!mesh.ok()) return Fail(mesh.status());
+    const std::vector<std::string> paths = absl::StrSplit(mesh_path, ',');
+    std::vector<std::string> names;
+    if (!titles.empty()) names = absl::StrSplit(titles, ',');
+    if (!names.empty() && names.size() != paths.size()) {
+      return Fail(absl::InvalidArgumentError(
+          absl::StrCat("--titles: ", names.size(), " titles for ", paths.size(),
+                       " meshes")));
+    }
+    std::vector<Mesh> meshes;
+    for (const std::string& path : paths) {
+      absl::StatusOr<Mesh> mesh = ReadMesh(path);
+      if (!mesh.ok()) return Fail(mesh.status());
+      meshes.push_back(*std::move(mesh));
+    }
     absl::StatusOr<Mesh> frame_mesh =
-        frame_path.empty() ? mesh : ReadMesh(frame_path);
+        frame_path.empty() ? meshes[0] : ReadMesh(frame_path);
     if (!frame_mesh.ok()) return Fail(frame_mesh.status());
     Positions framed = frame_mesh->positions;
     if (head) {
@@ -128,10 +148,23 @@ int RunRender(const std::vector<std::string>& args) {
         std::cos(yaw);
     render.view = turn * render.view;
     const Framing f = FrameAll({&framed}, render);
-    absl::StatusOr<ImageRgb> im =
-        RenderMesh(mesh->positions, Triangulate(mesh->faces), {}, f, render);
-    if (!im.ok()) return Fail(im.status());
-    if (absl::Status s = WritePng(out, *im); !s.ok()) return Fail(s);
+    std::vector<Panel> panels;
+    for (size_t k = 0; k < meshes.size(); ++k) {
+      absl::StatusOr<ImageRgb> im = RenderMesh(
+          meshes[k].positions, Triangulate(meshes[k].faces), {}, f, render);
+      if (!im.ok()) return Fail(im.status());
+      std::string title = names.empty()
+                              ? std::filesystem::path(paths[k]).stem().string()
+                              : names[k];
+      for (char& c : title) {
+        c = c == '_' ? ' ' : static_cast<char>(std::toupper(c));
+      }
+      panels.push_back({title, *std::move(im)});
+    }
+    // One mesh: the render alone, as before; several: titled panels.
+    const ImageRgb image =
+        panels.size() == 1 ? panels[0].image : SideBySide(panels);
+    if (absl::Status s = WritePng(out, image); !s.ok()) return Fail(s);
     std::printf("wrote %s\n", out.c_str());
     return kExitOk;
   }
