@@ -198,6 +198,7 @@ class Evaluator {
     }
     std::vector<std::vector<Positions>> results(methods_.size());
     std::vector<std::vector<Eigen::VectorXd>> errors(methods_.size());
+    const Eigen::VectorXd skin_areas = ScoredAreas(data);  // for every method
     for (size_t m = 0; m < methods_.size(); ++m) {
       const Method& method = methods_[m];
       CaseResult r;
@@ -225,8 +226,7 @@ class Evaluator {
           if (!e.ok()) {
             r.note = "failed: " + std::string(e.status().message());
           } else {
-            const std::vector<Eigen::VectorXd> areas(e->size(),
-                                                     ScoredAreas(data));
+            const std::vector<Eigen::VectorXd> areas(e->size(), skin_areas);
             r.stats = SummarizeErrors(*e, areas);
             r.frame_mean_mm = FrameMeans(*e);
             results[m] = *std::move(out);
