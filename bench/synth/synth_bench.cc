@@ -46,8 +46,9 @@ int main() {
               2 * d.sequences.size() * options.sequence_frames;
   });
   nfdt::ParallelFor(0, static_cast<int>(world.eval_cases().size()), [&](int c) {
-    const EvalCaseResult r = world.GenerateEvalCase(c);
-    meshes += 1 + r.template_frames.size() + r.ground_truth.size();
+    const absl::StatusOr<EvalCaseResult> r = world.GenerateEvalCase(c);
+    if (r.ok())
+      meshes += 1 + r->template_frames.size() + r->ground_truth.size();
   });
   std::printf(
       "default world (lo, %zu subjects, %zu eval cases): %ld meshes in %.2f s "

@@ -57,10 +57,12 @@ Eigen::VectorXf IdentityPrior::Code(const PositionsF& offsets) const {
 namespace {
 
 // CodeThrough's equations: one per token, its offset along the template's
-// normal there against the components' (e: #tokens by K, b: #tokens), each
-// weighted by the square root of the token's coverage; `weighted_normals`
-// (#tokens by 3) gets that weight times the normal (a shift t of the tokens
-// adds weighted_normals * t to b).
+// normal there against the components' (e: #tokens by K, b: #tokens), for
+// the tokens the template covers fully (the others weigh 0: past the
+// template's face a real head's scalp, jaw and neck continue, and their
+// offsets from the template's edge are not the face's shape);
+// `weighted_normals` (#tokens by 3) gets that weight times the normal (a
+// shift t of the tokens adds weighted_normals * t to b).
 void NormalOffsetEquations(const IdentityPrior& prior, const Correspondence& c,
                            const Positions& offsets,
                            const Positions& template_neutral,
@@ -81,7 +83,8 @@ void NormalOffsetEquations(const IdentityPrior& prior, const Correspondence& c,
           normals.row(c.template_triangles(c.triangle[j], corner)).transpose();
     if (!(normal.norm() > 0)) continue;  // a degenerate spot: no equation
     normal.normalize();
-    const double w = c.coverage.size() == n ? std::sqrt(c.coverage[j]) : 1.0;
+    const double w =
+        c.coverage.size() == n ? (c.coverage[j] >= 1 ? 1.0 : 0.0) : 1.0;
     double m = 0;
     for (int corner = 0; corner < 3; ++corner) {
       const int vertex = c.template_triangles(c.triangle[j], corner);

@@ -110,7 +110,8 @@ struct IdentityPrior {
   Eigen::VectorXf Code(const PositionsF& offsets) const;
   // z of a neutral of another topology: offsets (S0 - T0 at its tokens,
   // template frame, #tokens by 3 mm), their correspondence rows (one per
-  // token, coverage weighting each) and the template neutral (#V by 3 mm,
+  // token; only tokens of coverage 1 take part) and the template neutral
+  // (#V by 3 mm,
   // for its normals). A closest-point correspondence slides along the
   // surface, so only each offset's component along the template's normal
   // is fitted (its tangential part measured 1-3 mm^2 of misfit per

@@ -4,9 +4,11 @@
 add_library(nfdt_synth
   body.cc
   face_model.cc
+  head_skin.cc
   parts.cc
   production_head.cc
   tessellation.cc
   world.cc
 )
-target_link_libraries(nfdt_synth PUBLIC nfdt_geometry absl::status absl::statusor)
+target_link_libraries(nfdt_synth PUBLIC nfdt_geometry absl::status absl::statusor
+  absl::strings)

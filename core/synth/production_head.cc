@@ -4,7 +4,10 @@
 #include <cmath>
 
 #include "Eigen/Eigenvalues"
+#include "absl/strings/str_cat.h"
+#include "core/base/status_macros.h"
 #include "core/synth/face_model.h"
+#include "core/synth/head_skin.h"
 #include "core/synth/parts.h"
 
 namespace nfdt::synth {
@@ -62,8 +65,28 @@ MouthColumns FindMouth(const Tessellation& tess) {
 
 }  // namespace
 
-ProductionHead::ProductionHead(const Tessellation& tess,
-                               const Positions& face_neutral) {
+absl::StatusOr<ProductionHead> ProductionHead::Build(
+    const Tessellation& tess, const Positions& face_neutral,
+    const Options& options) {
+  ProductionHead head;
+  NFDT_RETURN_IF_ERROR(head.Place(tess, face_neutral, options.joined_skin));
+  if (options.triangles) {
+    const Triangles t = Triangulate(head.neutral_.faces);
+    PolygonFaces faces;
+    for (int r = 0; r < t.rows(); ++r) faces.Add({t(r, 0), t(r, 1), t(r, 2)});
+    head.neutral_.faces = std::move(faces);
+  }
+  return head;
+}
+
+absl::Status ProductionHead::Place(const Tessellation& tess,
+                                   const Positions& face_neutral,
+                                   bool joined_skin) {
+  if (face_neutral.rows() != static_cast<int>(tess.samples.size())) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "production head: ", face_neutral.rows(), " face positions for ",
+        tess.samples.size(), " samples of '", tess.name, "'"));
+  }
   neutral_.positions = face_neutral;
   neutral_.faces = tess.faces;
   face_vertices_ = static_cast<int>(face_neutral.rows());
@@ -193,30 +216,64 @@ ProductionHead::ProductionHead(const Tessellation& tess,
       followers_.push_back({v, anchor, -1, 1, 0});
   }
 
-  // The cranium behind the face's rim and a neck down to a cut, as on the
-  // simple body (body.h) but without the torso: a head as delivered.
-  const double cx = 0.5 * (lo[0] + hi[0]);
-  const double chin = lo[1];
-  const double rim = lo[2];
-  AppendEllipsoid(
-      Eigen::RowVector3d(cx, chin + 0.86 * width, rim - 0.3 * width),
-      Eigen::RowVector3d(0.55 * width, 0.8 * width, 0.6 * width), 16, 24,
-      &neutral_);
-  AppendTube(Eigen::RowVector3d(cx, 0, rim - 0.25 * width), 0.36 * width,
-             0.36 * width, chin + 0.35 * width, chin - 0.45 * width, 6, 20,
-             &neutral_);
+  if (!joined_skin) {
+    // The cranium behind the face's rim and a neck down to a cut, as on the
+    // simple body (body.h) but without the torso.
+    const double cx = 0.5 * (lo[0] + hi[0]);
+    const double chin = lo[1];
+    const double rim = lo[2];
+    AppendEllipsoid(
+        Eigen::RowVector3d(cx, chin + 0.86 * width, rim - 0.3 * width),
+        Eigen::RowVector3d(0.55 * width, 0.8 * width, 0.6 * width), 16, 24,
+        &neutral_);
+    AppendTube(Eigen::RowVector3d(cx, 0, rim - 0.25 * width), 0.36 * width,
+               0.36 * width, chin + 0.35 * width, chin - 0.45 * width, 6, 20,
+               &neutral_);
+    return absl::OkStatus();
+  }
+  // The rest of the head's skin, joined to the face's edge; it moves by the
+  // smooth extension of the face's motion.
+  const int skin_first = static_cast<int>(neutral_.positions.rows());
+  NFDT_ASSIGN_OR_RETURN(HeadSkin skin,
+                        BuildHeadSkin(tess, face_neutral, skin_first));
+  skin_vertices_ = static_cast<int>(skin.positions.rows());
+  neutral_.positions.conservativeResize(skin_first + skin_vertices_, 3);
+  neutral_.positions.bottomRows(skin_vertices_) = skin.positions;
+  for (int f = 0; f < skin.faces.num_faces(); ++f)
+    neutral_.faces.Add(skin.faces.face(f), skin.faces.arity(f));
+  std::vector<ExtensionRole> roles(neutral_.positions.rows(),
+                                   ExtensionRole::kOutside);
+  for (int v = 0; v < face_vertices_; ++v) roles[v] = ExtensionRole::kKnown;
+  for (int e = 0; e < skin_vertices_; ++e)
+    roles[skin_first + e] = ExtensionRole::kFree;
+  for (const std::vector<int>* still : {&skin.cut, &skin.far}) {
+    for (int e : *still) roles[skin_first + e] = ExtensionRole::kStill;
+  }
+  for (int v = 0; v < static_cast<int>(roles.size()); ++v) {
+    if (roles[v] == ExtensionRole::kStill) still_skin_.push_back(v);
+  }
+  NFDT_ASSIGN_OR_RETURN(
+      skin_motion_,
+      MotionExtension::Build(neutral_.positions, neutral_.faces, roles));
+  return absl::OkStatus();
 }
 
-Positions ProductionHead::Pose(const Positions& face) const {
-  Positions out = neutral_.positions;
-  out.topRows(face_vertices_) = face;
-  const Positions& rest = neutral_.positions;
-  for (const Follower& f : followers_) {
-    Eigen::RowVector3d d = f.wa * (face.row(f.a) - rest.row(f.a));
-    if (f.b >= 0) d += f.wb * (face.row(f.b) - rest.row(f.b));
-    out.row(f.vertex) += d;
+absl::StatusOr<Positions> ProductionHead::Pose(const Positions& face) const {
+  if (face.rows() != face_vertices_ || face.cols() != 3) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("production head: a face frame of ", face.rows(),
+                     " rows for a face of ", face_vertices_, " vertices"));
   }
-  return out;
+  const Positions& rest = neutral_.positions;
+  Positions motion = Positions::Zero(rest.rows(), 3);
+  motion.topRows(face_vertices_) = face - rest.topRows(face_vertices_);
+  if (skin_vertices_ > 0) NFDT_RETURN_IF_ERROR(skin_motion_.Apply(&motion));
+  for (const Follower& f : followers_) {
+    Eigen::RowVector3d d = f.wa * motion.row(f.a);
+    if (f.b >= 0) d += f.wb * motion.row(f.b);
+    motion.row(f.vertex) = d;
+  }
+  return Positions(rest + motion);
 }
 
 }  // namespace nfdt::synth

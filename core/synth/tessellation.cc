@@ -47,6 +47,8 @@ Tessellation Connect(const std::string& name, int nu, int nv,
                      Rng& rng) {
   Tessellation t;
   t.name = name;
+  t.columns = nu;
+  t.rows = nv;
   // Main copies (side -1 on a cut), then the upper copies of cut vertices.
   std::vector<int> upper(nu * nv, -1);
   for (int k = 0; k < nu * nv; ++k) {

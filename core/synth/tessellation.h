@@ -25,6 +25,12 @@ struct Tessellation {
   std::vector<SurfaceSample> samples;  // one per vertex
   PolygonFaces faces;  // triangles (quads too in a production tessellation),
                        // counter-clockwise from outside
+  // The grid it was made from: sample j * columns + i is column i (u rising)
+  // of row j (v rising), for j < rows; the upper copies of cut vertices
+  // follow. The grid's outer rows and columns lie on the domain's edges
+  // (u = 0, u = 1, v = 0, v = 1) and on no cut.
+  int columns = 0;
+  int rows = 0;
 };
 
 // A regular grid (about 1k, 5k, 20k vertices), mirror-symmetric about the

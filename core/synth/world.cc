@@ -3,15 +3,32 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <string>
 
 #include "Eigen/Geometry"
 #include "absl/strings/str_cat.h"
+#include "core/base/status_macros.h"
 #include "core/synth/body.h"
 #include "core/synth/production_head.h"
 #include "core/synth/random.h"
 
 namespace nfdt::synth {
 namespace {
+
+// What the world builds from its own tessellations cannot fail but for a
+// bug; one that does stops the process with the reason rather than return
+// a wrong world.
+template <typename T>
+T Required(absl::StatusOr<T> value, const char* what) {
+  if (!value.ok()) {
+    std::fprintf(stderr, "internal error: %s: %s\n", what,
+                 std::string(value.status().message()).c_str());
+    std::abort();
+  }
+  return *std::move(value);
+}
 
 constexpr double kPi = 3.14159265358979323846;
 
@@ -155,8 +172,32 @@ World::World(const WorldOptions& options) : options_(options) {
   irregular_ = IrregularTessellation(options.resolution, seed);
   template_identity_ = TemplateIdentity(seed);
   creature_identity_ = CreatureIdentity(seed);
+  if (options.whole_head) {  // lips together, 0.2 mm apart
+    template_identity_.lip_gap_scale = 0.1;
+    creature_identity_.lip_gap_scale = 0.1;
+  }
   template_model_ =
       std::make_unique<FaceModel>(template_identity_, regular_.samples);
+  if (options.whole_head) {
+    template_head_ = std::make_unique<ProductionHead>(
+        HeadOf(regular_, template_model_->neutral()));
+    const ProductionHead irregular_head =
+        HeadOf(irregular_,
+               FaceModel(template_identity_, irregular_.samples).neutral());
+    template_topology_ = {regular_.name + "_head",
+                          template_head_->neutral().num_vertices(),
+                          template_head_->neutral().faces};
+    irregular_topology_ = {irregular_.name + "_head",
+                           irregular_head.neutral().num_vertices(),
+                           irregular_head.neutral().faces};
+  } else {
+    template_topology_ = {regular_.name,
+                          static_cast<int>(regular_.samples.size()),
+                          regular_.faces};
+    irregular_topology_ = {irregular_.name,
+                           static_cast<int>(irregular_.samples.size()),
+                           irregular_.faces};
+  }
 
   const uint64_t people = options.people_seed != 0 ? options.people_seed : seed;
   const int heldout =
@@ -184,6 +225,10 @@ World::World(const WorldOptions& options) : options_(options) {
     subject.split = s >= options.subjects - heldout ? "heldout" : "train";
     Rng& rng = subject.split == "heldout" ? heldout_rng : train_rng;
     subject.identity = SampleIdentity(rng.Next());
+    if (options.whole_head) {  // lips together, 0.1-0.5 mm apart
+      subject.identity.lip_gap_scale =
+          Rng::Stream(subject.identity.field_seed, 43).Uniform(0.05, 0.25);
+    }
     Rng srng(rng.Next());
     for (int e = 0; e < options.expressions; ++e) {
       const uint64_t draw = srng.Next();
@@ -285,17 +330,32 @@ World::World(const WorldOptions& options) : options_(options) {
       eval_cases_.push_back(std::move(spec));
     }
   };
-  again("body", &EvalCaseSpec::on_body);
+  if (!options.whole_head) again("body", &EvalCaseSpec::on_body);
   again("production", &EvalCaseSpec::production);
+}
+
+Positions World::TemplateFrame(const Activations& activations) const {
+  if (!template_head_) return template_model_->Evaluate(activations);
+  return Required(template_head_->Pose(template_model_->Evaluate(activations)),
+                  "the template head's frame");
+}
+
+ProductionHead World::HeadOf(const Tessellation& tess,
+                             const Positions& face_neutral) const {
+  return Required(ProductionHead::Build(tess, face_neutral,
+                                        {/*joined_skin=*/true,
+                                         /*triangles=*/true}),
+                  "a head on the world's tessellation");
 }
 
 Rig World::TemplateRig() const {
   Rig rig;
-  rig.neutral = MakeMesh(regular_, template_model_->neutral());
+  rig.neutral = template_head_ ? template_head_->neutral()
+                               : MakeMesh(regular_, template_model_->neutral());
   for (int k = 0; k < NumActionUnits(); ++k) {
     Activations a = Activations::Zero(NumActionUnits());
     a(k) = 1;
-    rig.shapes.push_back({ActionUnitNames()[k], template_model_->Evaluate(a)});
+    rig.shapes.push_back({ActionUnitNames()[k], TemplateFrame(a)});
   }
   return rig;
 }
@@ -313,13 +373,23 @@ SubjectData World::Capture(int index, const Tessellation& tess,
   const Subject& subject = subjects_[index];
   const FaceModel model(subject.identity, tess.samples);
   SubjectData data;
-  data.neutral = MakeMesh(tess, model.neutral());
+  std::unique_ptr<ProductionHead> head;
+  if (options_.whole_head) {
+    head = std::make_unique<ProductionHead>(HeadOf(tess, model.neutral()));
+    data.neutral = head->neutral();
+  } else {
+    data.neutral = MakeMesh(tess, model.neutral());
+  }
+  const auto frame = [&](const Activations& a) {
+    return head ? Required(head->Pose(model.Evaluate(a)), "a head's frame")
+                : model.Evaluate(a);
+  };
   for (int e = 0; e < static_cast<int>(subject.expressions.size()); ++e) {
     const Activations& a = subject.expressions[e].activations;
-    Positions p = model.Evaluate(a);
+    Positions p = frame(a);
     if (database) {
       p = subject.expression_motion[e].Apply(p);
-      data.truth_expressions.push_back(template_model_->Evaluate(a));
+      data.truth_expressions.push_back(TemplateFrame(a));
     }
     data.expressions.push_back(std::move(p));
   }
@@ -327,10 +397,10 @@ SubjectData World::Capture(int index, const Tessellation& tess,
     std::vector<Positions> frames, truth;
     const Sequence& seq = subject.sequences[q];
     for (int f = 0; f < static_cast<int>(seq.frames.size()); ++f) {
-      Positions p = model.Evaluate(seq.frames[f]);
+      Positions p = frame(seq.frames[f]);
       if (database) {
         p = subject.sequence_motion[q][f].Apply(p);
-        truth.push_back(template_model_->Evaluate(seq.frames[f]));
+        truth.push_back(TemplateFrame(seq.frames[f]));
       }
       frames.push_back(std::move(p));
     }
@@ -340,7 +410,11 @@ SubjectData World::Capture(int index, const Tessellation& tess,
   return data;
 }
 
-EvalCaseResult World::GenerateEvalCase(int index) const {
+absl::StatusOr<EvalCaseResult> World::GenerateEvalCase(int index) const {
+  if (index < 0 || index >= static_cast<int>(eval_cases_.size())) {
+    return absl::OutOfRangeError(
+        absl::StrCat("eval case ", index, " of ", eval_cases_.size()));
+  }
   const EvalCaseSpec& spec = eval_cases_[index];
   const Identity& identity = spec.subject_index >= 0
                                  ? subjects_[spec.subject_index].identity
@@ -349,14 +423,25 @@ EvalCaseResult World::GenerateEvalCase(int index) const {
   const Tessellation& tess = spec.irregular ? irregular_ : regular_;
   const FaceModel target(identity, tess.samples);
   EvalCaseResult out;
-  out.target_neutral = MakeMesh(tess, target.neutral());
-  const Positions& t0 = template_model_->neutral();
+  std::unique_ptr<ProductionHead> head;
+  if (options_.whole_head) {
+    NFDT_ASSIGN_OR_RETURN(
+        ProductionHead built,
+        ProductionHead::Build(tess, target.neutral(),
+                              {/*joined_skin=*/true, /*triangles=*/true}));
+    head = std::make_unique<ProductionHead>(std::move(built));
+    out.target_neutral = head->neutral();
+    out.scored_vertices = head->face_vertices();
+  } else {
+    out.target_neutral = MakeMesh(tess, target.neutral());
+  }
+  const Positions t0 = TemplateFrame(Activations::Zero(NumActionUnits()));
   std::vector<Positions> unit_shapes;
   if (spec.linear_template) {
     for (int k = 0; k < NumActionUnits(); ++k) {
       Activations a = Activations::Zero(NumActionUnits());
       a(k) = 1;
-      unit_shapes.push_back(template_model_->Evaluate(a) - t0);
+      unit_shapes.push_back(TemplateFrame(a) - t0);
     }
   }
   for (const Activations& a : spec.frames) {
@@ -369,9 +454,14 @@ EvalCaseResult World::GenerateEvalCase(int index) const {
       }
       out.template_frames.push_back(p);
     } else {
-      out.template_frames.push_back(template_model_->Evaluate(a));
+      out.template_frames.push_back(TemplateFrame(a));
     }
-    out.ground_truth.push_back(target.Evaluate(a));
+    if (head) {
+      NFDT_ASSIGN_OR_RETURN(Positions posed, head->Pose(target.Evaluate(a)));
+      out.ground_truth.push_back(std::move(posed));
+    } else {
+      out.ground_truth.push_back(target.Evaluate(a));
+    }
   }
   if (spec.on_body) {
     const int face = out.target_neutral.num_vertices();
@@ -387,8 +477,8 @@ EvalCaseResult World::GenerateEvalCase(int index) const {
   return out;
 }
 
-EvalCaseResult World::GenerateProductionCase(const EvalCaseSpec& spec,
-                                             const Identity& person) const {
+absl::StatusOr<EvalCaseResult> World::GenerateProductionCase(
+    const EvalCaseSpec& spec, const Identity& person) const {
   // The same person with the lips together, meshed as artists mesh heads.
   Identity identity = person;
   identity.lip_gap_scale = 0.1;
@@ -396,7 +486,11 @@ EvalCaseResult World::GenerateProductionCase(const EvalCaseSpec& spec,
   const Tessellation tess =
       ProductionTessellation(options_.resolution, rng.Next());
   const FaceModel target(identity, tess.samples);
-  const ProductionHead head(tess, target.neutral());
+  NFDT_ASSIGN_OR_RETURN(
+      const ProductionHead head,
+      ProductionHead::Build(tess, target.neutral(),
+                            {/*joined_skin=*/options_.whole_head,
+                             /*triangles=*/false}));
   // Its own pose (turned up to 15 degrees, standing height) and units.
   const double deg = kPi / 180;
   RigidMotion pose =
@@ -414,8 +508,9 @@ EvalCaseResult World::GenerateProductionCase(const EvalCaseSpec& spec,
   out.target_neutral.positions = delivered(head.neutral().positions);
   out.scored_vertices = head.face_vertices();
   for (const Activations& a : spec.frames) {
-    out.template_frames.push_back(template_model_->Evaluate(a));
-    out.ground_truth.push_back(delivered(head.Pose(target.Evaluate(a))));
+    out.template_frames.push_back(TemplateFrame(a));
+    NFDT_ASSIGN_OR_RETURN(const Positions posed, head.Pose(target.Evaluate(a)));
+    out.ground_truth.push_back(delivered(posed));
   }
   return out;
 }

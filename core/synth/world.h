@@ -16,6 +16,7 @@
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
 #include "core/synth/face_model.h"
+#include "core/synth/production_head.h"
 #include "core/synth/tessellation.h"
 
 namespace nfdt::synth {
@@ -49,6 +50,17 @@ struct WorldOptions {
   // counts both (the first min(expressions, #AU) are the single units). The
   // combinations are the same draws as without it, in the same order.
   bool unit_prompts = false;
+  // Every head of the world whole (issue 26 item 2; off until the default
+  // model is retrained for it): the template, the database subjects and the
+  // eval targets are production_head.h heads on their tessellations (the
+  // face, an inner mouth joined to the lips, eyeballs, teeth, and the skin
+  // round the back of the head, over the crown and under the jaw down the
+  // neck to a cut), the lips together (the template's 0.2 mm apart, each
+  // person's 0.1-0.5 mm). The skin past the face moves by the smooth
+  // extension of the face's motion, so jawOpen carries the skin under the
+  // jaw. The face's vertices come first and are the ones scored; there are
+  // no body cases (a head is already delivered whole).
+  bool whole_head = false;
 
   // INVALID_ARGUMENT naming the field when a count is out of range.
   absl::Status Validate() const;
@@ -111,6 +123,13 @@ struct EvalCaseSpec {
   bool production = false;
 };
 
+// A topology of the world's meshes: its name, vertex count and faces.
+struct Topology {
+  std::string name;
+  int vertices = 0;
+  PolygonFaces faces;
+};
+
 struct EvalCaseResult {
   Mesh target_neutral;                     // target topology
   std::vector<Positions> template_frames;  // template topology, #V by 3 mm
@@ -135,9 +154,16 @@ class World {
   const Identity& template_identity() const { return template_identity_; }
   const Identity& creature_identity() const { return creature_identity_; }
   const FaceModel& template_model() const { return *template_model_; }
+  // The template's and the irregular targets' topologies: the tessellations
+  // themselves, or the whole heads built on them (WorldOptions::whole_head).
+  const Topology& template_topology() const { return template_topology_; }
+  const Topology& irregular_topology() const { return irregular_topology_; }
 
   // Neutral plus one shape per action unit at activation 1.
   Rig TemplateRig() const;
+  // The template's mesh for one activation vector: its face, or its whole
+  // head, #V by 3 mm.
+  Positions TemplateFrame(const Activations& activations) const;
 
   const std::vector<Subject>& subjects() const { return subjects_; }
   // The capture session's prompt sheet (WorldOptions::shared_prompts): what
@@ -154,19 +180,25 @@ class World {
   SubjectData GenerateIrregularCaptures(int index) const;
 
   const std::vector<EvalCaseSpec>& eval_cases() const { return eval_cases_; }
-  EvalCaseResult GenerateEvalCase(int index) const;
+  // OUT_OF_RANGE for an index outside eval_cases().
+  absl::StatusOr<EvalCaseResult> GenerateEvalCase(int index) const;
 
  private:
   // A subject's neutral, expressions and sequences on `tess`; `database`:
   // with the head motion of its captures and the true template expressions.
   SubjectData Capture(int index, const Tessellation& tess, bool database) const;
-  EvalCaseResult GenerateProductionCase(const EvalCaseSpec& spec,
-                                        const Identity& person) const;
+  // The person's head on `tess` (whole-head worlds).
+  ProductionHead HeadOf(const Tessellation& tess,
+                        const Positions& face_neutral) const;
+  absl::StatusOr<EvalCaseResult> GenerateProductionCase(
+      const EvalCaseSpec& spec, const Identity& person) const;
 
   WorldOptions options_;
   Tessellation regular_, irregular_;
   Identity template_identity_, creature_identity_;
   std::unique_ptr<FaceModel> template_model_;
+  std::unique_ptr<ProductionHead> template_head_;  // whole-head worlds
+  Topology template_topology_, irregular_topology_;
   std::vector<Expression> prompts_;
   std::vector<Subject> subjects_;
   std::vector<EvalCaseSpec> eval_cases_;

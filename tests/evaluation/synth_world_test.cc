@@ -23,7 +23,7 @@ TEST(SynthWorldBaselinesTest, IrregularTessellationMatchesRegular) {
   for (int i = 0; i < static_cast<int>(world.eval_cases().size()); ++i) {
     const synth::EvalCaseSpec& spec = world.eval_cases()[i];
     if (spec.kind != "static" && spec.kind != "irregular") continue;
-    synth::EvalCaseResult r = world.GenerateEvalCase(i);
+    ASSERT_OK_AND_ASSIGN(synth::EvalCaseResult r, world.GenerateEvalCase(i));
     NamedCase c;
     c.info.name = spec.name;
     c.info.kind = spec.kind;

@@ -389,7 +389,8 @@ TEST(OpeningsTest, TwoProductionHeadsOfTheWorldOpenTheirLipsAndCloseTheirLids) {
   for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
     if (!world.eval_cases()[c].production) continue;
     ++heads;
-    const synth::EvalCaseResult head = world.GenerateEvalCase(c);
+    ASSERT_OK_AND_ASSIGN(const synth::EvalCaseResult head,
+                         world.GenerateEvalCase(c));
     std::printf("%s (%s, %d vertices):\n", world.eval_cases()[c].name.c_str(),
                 head.unit_mm == 10 ? "cm" : "m",
                 head.target_neutral.num_vertices());

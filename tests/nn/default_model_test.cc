@@ -114,7 +114,8 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
   for (int i = 0; i < static_cast<int>(world.eval_cases().size()); ++i) {
     const synth::EvalCaseSpec& spec = world.eval_cases()[i];
     if (spec.kind != "static" && spec.kind != "sequence") continue;
-    const synth::EvalCaseResult c = world.GenerateEvalCase(i);
+    ASSERT_OK_AND_ASSIGN(const synth::EvalCaseResult c,
+                         world.GenerateEvalCase(i));
     ASSERT_OK(AddErrors(*engine, rig.neutral.positions, c.target_neutral,
                         c.template_frames, c.ground_truth,
                         &by_kind[spec.kind]));
@@ -217,7 +218,8 @@ TEST(DefaultModelTest, AFaceOnAWholeBodyMovesAsTheFaceAlone) {
   for (int i = 0; i < static_cast<int>(world.eval_cases().size()); ++i)
     if (world.eval_cases()[i].kind == "irregular" && index < 0) index = i;
   ASSERT_GE(index, 0) << "no irregular eval case";
-  const synth::EvalCaseResult c = world.GenerateEvalCase(index);
+  ASSERT_OK_AND_ASSIGN(const synth::EvalCaseResult c,
+                       world.GenerateEvalCase(index));
   const Mesh& face = c.target_neutral;  // mm, the template's frame
   const Bounds b = ComputeBounds(face.positions);
   const double w = b.size()[0], h = b.size()[1];
@@ -322,7 +324,8 @@ TEST(DefaultModelTest, AProductionHeadMovesAsWellAsAnIrregularFace) {
   for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
     const synth::EvalCaseSpec& spec = world.eval_cases()[c];
     if (spec.kind != "irregular" && spec.kind != "production") continue;
-    const synth::EvalCaseResult r = world.GenerateEvalCase(c);
+    ASSERT_OK_AND_ASSIGN(const synth::EvalCaseResult r,
+                         world.GenerateEvalCase(c));
     TargetOptions options;
     options.keep_pose = spec.kind == "irregular";  // a registered subject
     ASSERT_OK_AND_ASSIGN(std::string id,

@@ -9,10 +9,12 @@
 #include <numeric>
 #include <vector>
 
+#include "Eigen/Geometry"
 #include "core/synth/face_model.h"
 #include "core/synth/tessellation.h"
 #include "core/synth/world.h"
 #include "gtest/gtest.h"
+#include "tests/testing/status_matchers.h"
 
 namespace nfdt::synth {
 namespace {
@@ -84,15 +86,18 @@ TEST(ProductionHeadTest, LipsTogetherWithAnInnerMouthEyeballsTeethAndParts) {
   Identity person = SampleIdentity(11);
   person.lip_gap_scale = 0.1;
   const FaceModel face(person, t.samples);
-  const ProductionHead head(t, face.neutral());
+  ASSERT_OK_AND_ASSIGN(const ProductionHead head,
+                       ProductionHead::Build(t, face.neutral(), {}));
   const Mesh& m = head.neutral();
+  ASSERT_OK(m.Validate());
   const int nv = head.face_vertices();
   ASSERT_EQ(nv, static_cast<int>(t.samples.size()));
   EXPECT_TRUE(m.positions.topRows(nv) == face.neutral());
   EXPECT_GT(head.inner_mouth_vertices(), 50);
-  // Face and inner mouth are one surface; two eyeballs, two rows of teeth,
-  // the cranium and the neck are parts of their own.
-  EXPECT_EQ(Components(m), 7);
+  EXPECT_GT(head.skin_vertices(), nv);
+  // Face, inner mouth and the head's skin are one surface; two eyeballs and
+  // two rows of teeth are parts of their own.
+  EXPECT_EQ(Components(m), 5);
   // Oriented: no edge used twice the same way.
   const auto uses = DirectedEdges(m.faces);
   for (const auto& [edge, n] : uses) {
@@ -100,22 +105,32 @@ TEST(ProductionHeadTest, LipsTogetherWithAnInnerMouthEyeballsTeethAndParts) {
   }
   // The lips meet (0 to 0.5 mm apart in the middle) and the mouth's edges
   // are no border any more: the inner mouth continues the skin. The eyes
-  // keep their openings (border loops) with an eyeball behind each.
+  // keep their openings (border loops) with an eyeball behind each; the
+  // skin's one other border is the neck's cut, below the chin.
   std::map<double, std::vector<int>> mouth_columns;
-  int mouth_border = 0, eye_border = 0;
+  int mouth_border = 0, eye_border = 0, other_border = 0;
+  const int skin_first = m.num_vertices() - head.skin_vertices();
+  const double chin = face.neutral().col(1).minCoeff();
+  for (const auto& [edge, n] : uses) {
+    if (uses.count({edge.second, edge.first})) continue;
+    const int v = edge.first;
+    if (v < nv) {  // a cut's edge or corner
+      const bool mouth = std::abs(t.samples[v].v - DomainCuts::kMouthV) < 1e-12;
+      (mouth ? mouth_border : eye_border)++;
+    } else {
+      ++other_border;
+      EXPECT_GE(v, skin_first) << "border edge at vertex " << v;
+      EXPECT_LT(m.positions(v, 1), chin - 30) << "border edge at vertex " << v;
+    }
+  }
   for (int v = 0; v < nv; ++v) {
     const SurfaceSample& s = t.samples[v];
-    if (s.side == 0) continue;
-    const bool mouth = std::abs(s.v - DomainCuts::kMouthV) < 1e-12;
-    if (mouth) mouth_columns[s.u].push_back(v);
-    for (const auto& [edge, n] : uses) {
-      if (edge.first != v) continue;
-      if (!uses.count({edge.second, edge.first}))
-        (mouth ? mouth_border : eye_border)++;
-    }
+    if (s.side != 0 && std::abs(s.v - DomainCuts::kMouthV) < 1e-12)
+      mouth_columns[s.u].push_back(v);
   }
   EXPECT_EQ(mouth_border, 0);
   EXPECT_GT(eye_border, 10);
+  EXPECT_GT(other_border, 30);  // the neck's cut
   double widest = 0;
   for (const auto& [u, column] : mouth_columns) {
     ASSERT_EQ(column.size(), 2u);
@@ -126,25 +141,86 @@ TEST(ProductionHeadTest, LipsTogetherWithAnInnerMouthEyeballsTeethAndParts) {
   }
   std::printf("lips apart by at most %.3f mm in the middle half\n", widest);
   EXPECT_LE(widest, 0.5);
+  // A head's size: about 22-26 cm from the neck's cut to the crown and 17-22
+  // cm from the nose to the back of the head.
+  const Eigen::RowVector3d size =
+      m.positions.colwise().maxCoeff() - m.positions.colwise().minCoeff();
+  std::printf("head %.0f x %.0f x %.0f mm, %d skin vertices\n", size[0],
+              size[1], size[2], head.skin_vertices());
+  EXPECT_GT(size[1], 220);
+  EXPECT_LT(size[1], 320);
+  EXPECT_GT(size[2], 170);
+  EXPECT_LT(size[2], 240);
+
   // Posing: jawOpen parts the lips and carries the inner mouth's lower half
-  // with them; the eyeballs, the cranium and the neck hold still.
+  // with them, the skin under the chin goes with the chin and the skin far
+  // away holds still; of the parts only the lower teeth move.
   Activations open = Activations::Zero(NumActionUnits());
   open(FindActionUnit("jawOpen")) = 1;
-  const Positions posed = head.Pose(face.Evaluate(open));
+  ASSERT_OK_AND_ASSIGN(const Positions posed, head.Pose(face.Evaluate(open)));
   ASSERT_EQ(posed.rows(), m.num_vertices());
+  EXPECT_FALSE(head.Pose(face.neutral().topRows(nv - 1)).ok());
   const int inner_end = nv + head.inner_mouth_vertices();
   double inner_moved = 0;
   for (int v = nv; v < inner_end; ++v)
     inner_moved =
         std::max(inner_moved, (posed.row(v) - m.positions.row(v)).norm());
   EXPECT_GT(inner_moved, 5);
-  const Positions still = m.positions.bottomRows(m.num_vertices() - inner_end);
-  const Positions moved = posed.bottomRows(m.num_vertices() - inner_end);
   int parts_moved = 0;
-  for (int r = 0; r < still.rows(); ++r)
-    parts_moved += (moved.row(r) - still.row(r)).norm() > 0;
+  for (int v = inner_end; v < skin_first; ++v)
+    parts_moved += (posed.row(v) - m.positions.row(v)).norm() > 0;
   // Only the lower teeth (4 corners at each of 11 arch points) ride along.
   EXPECT_EQ(parts_moved, 44);
+  double chin_drop = 0, under_chin = 0, far_moved = 0;
+  for (int v = 0; v < nv; ++v)
+    chin_drop = std::max(chin_drop, m.positions(v, 1) - posed(v, 1));
+  for (int v = skin_first; v < m.num_vertices(); ++v) {
+    const Eigen::RowVector3d x = m.positions.row(v);
+    if (x[1] < chin && x[1] > chin - 15 && x[2] > 40)
+      under_chin = std::max(under_chin, x[1] - posed(v, 1));
+  }
+  for (int v : head.still_skin())
+    far_moved = std::max(far_moved, (posed.row(v) - m.positions.row(v)).norm());
+  std::printf("jawOpen: chin down %.1f mm, skin under it %.1f mm\n", chin_drop,
+              under_chin);
+  EXPECT_GT(under_chin, 0.4 * chin_drop);
+  EXPECT_EQ(far_moved, 0);
+  EXPECT_GT(head.still_skin().size(), 100u);
+  // No skin face turns over: each keeps its side (normal within 90 degrees
+  // of the neutral's).
+  int turned = 0;
+  for (int f = 0; f < m.faces.num_faces(); ++f) {
+    const int32_t* c = m.faces.face(f);
+    if (c[0] < skin_first && c[1] < skin_first && c[2] < skin_first) continue;
+    const auto normal = [&](const Positions& x) {
+      const Eigen::Vector3d a = x.row(c[0]), b = x.row(c[1]), d = x.row(c[2]);
+      return Eigen::Vector3d((b - a).cross(d - a));
+    };
+    turned += normal(m.positions).dot(normal(posed)) <= 0;
+  }
+  EXPECT_EQ(turned, 0);
+}
+
+TEST(ProductionHeadTest, ACraniumAndANeckAsPartsHoldStill) {
+  const Tessellation t = ProductionTessellation(Resolution::kLo, 3);
+  Identity person = SampleIdentity(11);
+  person.lip_gap_scale = 0.1;
+  const FaceModel face(person, t.samples);
+  ASSERT_OK_AND_ASSIGN(
+      const ProductionHead head,
+      ProductionHead::Build(t, face.neutral(), {/*joined_skin=*/false}));
+  const Mesh& m = head.neutral();
+  EXPECT_EQ(head.skin_vertices(), 0);
+  // Face with inner mouth, two eyeballs, two rows of teeth, cranium, neck.
+  EXPECT_EQ(Components(m), 7);
+  Activations open = Activations::Zero(NumActionUnits());
+  open(FindActionUnit("jawOpen")) = 1;
+  ASSERT_OK_AND_ASSIGN(const Positions posed, head.Pose(face.Evaluate(open)));
+  const int inner_end = head.face_vertices() + head.inner_mouth_vertices();
+  int parts_moved = 0;
+  for (int v = inner_end; v < m.num_vertices(); ++v)
+    parts_moved += (posed.row(v) - m.positions.row(v)).norm() > 0;
+  EXPECT_EQ(parts_moved, 44);  // the lower teeth only
 }
 
 TEST(ProductionHeadTest,
@@ -162,7 +238,7 @@ TEST(ProductionHeadTest,
     ++cases;
     EXPECT_EQ(spec.kind, "production");
     EXPECT_EQ(spec.name, spec.subject + "_production");
-    const EvalCaseResult r = world.GenerateEvalCase(c);
+    ASSERT_OK_AND_ASSIGN(const EvalCaseResult r, world.GenerateEvalCase(c));
     EXPECT_TRUE(r.unit_mm == 10 || r.unit_mm == 1000) << r.unit_mm;
     ASSERT_GT(r.scored_vertices, 1100);
     ASSERT_EQ(r.ground_truth.size(), spec.frames.size());

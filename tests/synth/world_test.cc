@@ -140,7 +140,7 @@ TEST(WorldTest, OneTopologyPerTessellationAcrossSubjectsAndFrames) {
   }
   const int nirr = world.irregular().samples.size();
   for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
-    const EvalCaseResult r = world.GenerateEvalCase(c);
+    ASSERT_OK_AND_ASSIGN(const EvalCaseResult r, world.GenerateEvalCase(c));
     const bool irr = world.eval_cases()[c].irregular;
     if (world.eval_cases()[c].on_body || world.eval_cases()[c].production)
       continue;  // BodyCases... and ProductionCases... below
@@ -180,8 +180,9 @@ TEST(WorldTest, BodyCasesPutTheStaticFaceOnABody) {
       if (world.eval_cases()[k].name == spec.subject + "_static") face_case = k;
     }
     ASSERT_GE(face_case, 0);
-    const EvalCaseResult face = world.GenerateEvalCase(face_case);
-    const EvalCaseResult body = world.GenerateEvalCase(c);
+    ASSERT_OK_AND_ASSIGN(const EvalCaseResult face,
+                         world.GenerateEvalCase(face_case));
+    ASSERT_OK_AND_ASSIGN(const EvalCaseResult body, world.GenerateEvalCase(c));
     ASSERT_EQ(body.scored_vertices, nv);
     ASSERT_GT(body.target_neutral.num_vertices(), nv + 500);
     EXPECT_TRUE(body.target_neutral.positions.topRows(nv) ==
@@ -214,7 +215,7 @@ TEST(WorldTest,
     if (!spec.irregular) continue;
     const Subject& subject = world.subjects()[spec.subject_index];
     const SubjectData d = world.GenerateIrregularCaptures(spec.subject_index);
-    EXPECT_TRUE(d.neutral == world.GenerateEvalCase(c).target_neutral)
+    EXPECT_TRUE(d.neutral == world.GenerateEvalCase(c)->target_neutral)
         << spec.name;
     ASSERT_EQ(d.expressions.size(), subject.expressions.size());
     ASSERT_EQ(d.sequences.size(), subject.sequences.size());
@@ -233,6 +234,90 @@ TEST(WorldTest,
     ++checked;
   }
   EXPECT_EQ(checked, 4);
+}
+
+// Issue 26 item 2: a whole-head world (WorldOptions::whole_head) dresses
+// the template, every database subject and every eval target as a head of
+// one topology per tessellation, the lips together, with the template's
+// truth as heads too.
+TEST(WorldTest, WholeHeadWorldDressesEveryoneAsAHead) {
+  WorldOptions o;
+  o.subjects = 6;
+  o.heldout = 2;
+  o.expressions = 3;
+  o.sequences = 1;
+  o.sequence_frames = 4;
+  o.eval_subjects = 1;
+  o.whole_head = true;
+  const World world(o);
+  const int face = static_cast<int>(world.regular().samples.size());
+  const Rig rig = world.TemplateRig();
+  ASSERT_OK(rig.Validate());
+  const Topology& topology = world.template_topology();
+  EXPECT_EQ(topology.name, world.regular().name + "_head");
+  EXPECT_EQ(rig.neutral.num_vertices(), topology.vertices);
+  EXPECT_TRUE(rig.neutral.faces == topology.faces);
+  EXPECT_GT(topology.vertices, 2 * face);
+  // The lips together: the mouth cut's two copies at most 0.5 mm apart in
+  // the middle half of the mouth, on the template and on a person.
+  const auto widest_lips = [&](const Positions& p) {
+    std::map<double, std::vector<int>> columns;
+    for (int v = 0; v < face; ++v) {
+      const SurfaceSample& q = world.regular().samples[v];
+      if (q.side != 0 && std::abs(q.v - DomainCuts::kMouthV) < 1e-12 &&
+          std::abs(q.u - 0.5) < 0.5 * DomainCuts::kMouthHalfU)
+        columns[q.u].push_back(v);
+    }
+    double widest = 0;
+    for (const auto& [u, c] : columns)
+      widest = std::max(widest, (p.row(c[0]) - p.row(c[1])).norm());
+    return widest;
+  };
+  EXPECT_LE(widest_lips(rig.neutral.positions), 0.5);
+  const SubjectData d = world.GenerateSubject(0);
+  EXPECT_TRUE(d.neutral.faces == topology.faces);
+  EXPECT_LE(widest_lips(d.neutral.positions), 0.5);
+  ASSERT_EQ(d.expressions.size(), 3u);
+  ASSERT_EQ(d.truth_expressions.size(), 3u);
+  EXPECT_EQ(d.expressions[0].rows(), topology.vertices);
+  EXPECT_EQ(d.truth_expressions[0].rows(), topology.vertices);
+  EXPECT_EQ(d.truth_sequences[0][2].rows(), topology.vertices);
+  // The template's jawOpen carries the skin past the face.
+  const Positions& open = rig.shapes[FindActionUnit("jawOpen")].positions;
+  double skin_moved = 0;
+  for (int v = face; v < topology.vertices; ++v)
+    skin_moved = std::max(skin_moved,
+                          (open.row(v) - rig.neutral.positions.row(v)).norm());
+  EXPECT_GT(skin_moved, 10);
+  // Eval targets: heads of their tessellation's topology, the face scored;
+  // no body cases.
+  int irregular = 0;
+  for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
+    const EvalCaseSpec& spec = world.eval_cases()[c];
+    EXPECT_FALSE(spec.on_body) << spec.name;
+    ASSERT_OK_AND_ASSIGN(const EvalCaseResult r, world.GenerateEvalCase(c));
+    ASSERT_FALSE(r.ground_truth.empty());
+    EXPECT_EQ(r.template_frames[0].rows(), topology.vertices) << spec.name;
+    EXPECT_EQ(r.ground_truth[0].rows(), r.target_neutral.num_vertices());
+    if (spec.production) continue;
+    const int face_rows = static_cast<int>(
+        (spec.irregular ? world.irregular() : world.regular()).samples.size());
+    EXPECT_EQ(r.scored_vertices, face_rows) << spec.name;
+    if (spec.irregular) {
+      ++irregular;
+      EXPECT_EQ(r.target_neutral.num_vertices(),
+                world.irregular_topology().vertices);
+      EXPECT_TRUE(r.target_neutral.faces == world.irregular_topology().faces);
+    } else {
+      EXPECT_TRUE(r.target_neutral.faces == topology.faces) << spec.name;
+    }
+  }
+  EXPECT_EQ(irregular, 1);
+  // A face-mask world of the same seed is unchanged by the option's
+  // existence: its template is the tessellation's.
+  WorldOptions mask = o;
+  mask.whole_head = false;
+  EXPECT_EQ(World(mask).template_topology().vertices, face);
 }
 
 TEST(WorldTest, ListsTheEvaluationCases) {
@@ -263,7 +348,8 @@ TEST(WorldTest, DeterministicForASeed) {
   }
   EXPECT_EQ(PositionsHash(a.TemplateRig().shapes[3].positions),
             PositionsHash(b.TemplateRig().shapes[3].positions));
-  const EvalCaseResult ea = a.GenerateEvalCase(4), eb = b.GenerateEvalCase(4);
+  ASSERT_OK_AND_ASSIGN(const EvalCaseResult ea, a.GenerateEvalCase(4));
+  ASSERT_OK_AND_ASSIGN(const EvalCaseResult eb, b.GenerateEvalCase(4));
   EXPECT_EQ(PositionsHash(ea.ground_truth[2]),
             PositionsHash(eb.ground_truth[2]));
   EXPECT_NE(PositionsHash(c.GenerateSubject(1).neutral.positions),
@@ -468,7 +554,7 @@ TEST(WorldTest, DeltaTransferIsClearlyWrongOnTheEvalSet) {
     const EvalCaseSpec& spec = world.eval_cases()[c];
     if (spec.irregular || spec.on_body || spec.production)
       continue;  // other topologies
-    const EvalCaseResult r = world.GenerateEvalCase(c);
+    ASSERT_OK_AND_ASSIGN(const EvalCaseResult r, world.GenerateEvalCase(c));
     const Positions& s0 = r.target_neutral.positions;
     for (size_t f = 0; f < r.ground_truth.size(); ++f) {
       const Positions transfer = s0 + (r.template_frames[f] - t0);

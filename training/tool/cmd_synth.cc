@@ -85,7 +85,7 @@ absl::Status WriteSubject(const World& world, int index,
   NFDT_RETURN_IF_ERROR(
       WriteDatabaseSubject(out + "/database/" + subject.name, subject, data));
   return WriteShapes(out + "/truth/" + subject.name, subject,
-                     world.regular().faces, data.truth_expressions,
+                     world.template_topology().faces, data.truth_expressions,
                      data.truth_sequences);
 }
 
@@ -136,15 +136,15 @@ absl::Status WriteManifest(const World& world, int test_world,
   if (test_world > 0) m["test_world"] = test_world;
   m["resolution"] = synth::ResolutionName(o.resolution);
   m["action_units"] = synth::ActionUnitNames();
-  auto topo = [](const synth::Tessellation& t) {
+  auto topo = [](const synth::Topology& t) {
     return json{{"name", t.name},
-                {"id", HashToHex(TopologyHash(
-                           static_cast<int>(t.samples.size()), t.faces))},
-                {"vertices", t.samples.size()},
+                {"id", HashToHex(TopologyHash(t.vertices, t.faces))},
+                {"vertices", t.vertices},
                 {"faces", t.faces.num_faces()}};
   };
-  m["topologies"] = {{"template", topo(world.regular())},
-                     {"irregular", topo(world.irregular())}};
+  m["topologies"] = {{"template", topo(world.template_topology())},
+                     {"irregular", topo(world.irregular_topology())}};
+  m["whole_head"] = o.whole_head;
   m["template"] = {{"rig_glb", "template/rig.glb"},
                    {"rig_folder", "template/rig"},
                    {"topology", "template"}};
@@ -213,13 +213,15 @@ int RunSynth(const std::vector<std::string>& args) {
   std::string out, res = "lo";
   int seed = 1, subjects = 120, heldout = -1, expressions = 40, sequences = 2,
       frames = 60, eval_subjects = -1, threads = 0, test_world = 0;
-  bool head_motion = true, shared_prompts = true, unit_prompts = false;
+  bool head_motion = true, shared_prompts = true, unit_prompts = false,
+       whole_head = false;
   flags.String("out", &out, "output folder (the world)", /*required=*/true);
   flags.Int("seed", &seed,
             "random seed (same seed, same world), in [0, 999999]");
   flags.Int("test-world", &test_world,
             "K >= 1: test world K of the --seed world: its template, "
-            "new people (people seed 1000000+K) who are all held out; "
+            "new people (people seed K * 2^32 + 1000000) who are all held "
+            "out; "
             "report on these, choose nothing on them");
   flags.Int("subjects", &subjects, "database subjects (train + held out)");
   flags.Int("heldout", &heldout, "held-out subjects (-1: subjects / 6)");
@@ -238,6 +240,12 @@ int RunSynth(const std::vector<std::string>& args) {
              "the shared prompt list opens with every action unit alone at "
              "full activation (a FACS session), then the combinations; "
              "--expressions counts both");
+  flags.Bool("whole-head", &whole_head,
+             "whole heads (core/synth/world.h): the face with its lips "
+             "together, an inner mouth, eyeballs, teeth and the skin round "
+             "the head and down the neck, for the template, the database "
+             "and the eval targets (no body cases); the default model is "
+             "not trained for them");
   flags.Int("threads", &threads,
             "worker threads (0: three per core, writing waits on the disk)");
   if (int rc = ParseOrExit(flags, args); rc >= 0) return rc;
@@ -265,6 +273,7 @@ int RunSynth(const std::vector<std::string>& args) {
   options.expressions = expressions;
   options.shared_prompts = shared_prompts;
   options.unit_prompts = unit_prompts;
+  options.whole_head = whole_head;
   options.sequences = sequences;
   options.sequence_frames = frames;
   options.eval_subjects = eval_subjects;
@@ -307,7 +316,12 @@ int RunSynth(const std::vector<std::string>& args) {
   ParallelFor(
       0, static_cast<int>(world.eval_cases().size()),
       [&](int c) {
-        const synth::EvalCaseResult r = world.GenerateEvalCase(c);
+        absl::StatusOr<synth::EvalCaseResult> made = world.GenerateEvalCase(c);
+        if (!made.ok()) {
+          finish(made.status());
+          return;
+        }
+        const synth::EvalCaseResult& r = *made;
         EvalCaseData data;
         data.target_neutral = r.target_neutral;
         data.template_frames = r.template_frames;
@@ -345,10 +359,9 @@ int RunSynth(const std::vector<std::string>& args) {
   std::printf(
       "wrote %s: %zu subjects (%d vertices, topology %s), %zu eval cases, "
       "resolution %s, seed %d in %.1f s (%d workers)\n",
-      out.c_str(), world.subjects().size(),
-      static_cast<int>(world.regular().samples.size()),
-      HashToHex(TopologyHash(static_cast<int>(world.regular().samples.size()),
-                             world.regular().faces))
+      out.c_str(), world.subjects().size(), world.template_topology().vertices,
+      HashToHex(TopologyHash(world.template_topology().vertices,
+                             world.template_topology().faces))
           .c_str(),
       world.eval_cases().size(), synth::ResolutionName(options.resolution),
       seed, seconds, workers);
