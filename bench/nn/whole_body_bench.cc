@@ -11,7 +11,10 @@
 //
 // The correspondence, registration and transfer rows run each body with the
 // fade beyond the face (second argument 0) and with the smooth extension
-// (1, the default: its free vertices and memory are counted).
+// (1, the default: its free vertices and memory are counted). The transfer
+// rows run with the model's correction smoothed over the target (third
+// argument 8, mm: TargetOptions::correction_smoothing_mm, the default) and
+// without (0).
 //
 //   nfdt_bench_whole_body [--benchmark_filter=Transfer]
 #include <array>
@@ -158,10 +161,13 @@ const Bodies& Data() {
 
 // Registering alternates two ids (units detected, units given) for the same
 // work, so that no row reads the cache.
-TargetOptions Registration(int iteration, bool smooth_extension) {
+TargetOptions Registration(
+    int iteration, bool smooth_extension,
+    double correction_smoothing_mm = TargetOptions().correction_smoothing_mm) {
   TargetOptions options;
   options.unit_mm = iteration % 2 == 0 ? 0 : kDecimetre;
   options.smooth_extension = smooth_extension;
+  options.correction_smoothing_mm = correction_smoothing_mm;
   return options;
 }
 
@@ -243,8 +249,9 @@ void BM_Transfer(benchmark::State& state) {
   std::vector<Positions> frames;
   for (const Blendshape& s : d.engine->template_rig().shapes)
     frames.push_back(s.positions);
-  absl::StatusOr<std::string> id =
-      d.engine->RegisterTarget(body, Registration(0, Smooth(state)));
+  absl::StatusOr<std::string> id = d.engine->RegisterTarget(
+      body, Registration(0, Smooth(state),
+                         static_cast<double>(state.range(2))));
   if (!id.ok()) return state.SkipWithError(id.status().ToString().c_str());
   ResetPeak();
   int moved = 0;
@@ -283,8 +290,14 @@ BENCHMARK(BM_RegisterTarget)
     ->Apply(Bodies3Extension)
     ->Iterations(2)
     ->Unit(benchmark::kSecond);
+// The same with the correction smoothed (8 mm) and not (0).
+void Bodies3ExtensionSmoothing(benchmark::internal::Benchmark* b) {
+  b->ArgsProduct({{0, 1, 2}, {0, 1}, {0, 8}})
+      ->MeasureProcessCPUTime()
+      ->UseRealTime();
+}
 BENCHMARK(BM_Transfer)
-    ->Apply(Bodies3Extension)
+    ->Apply(Bodies3ExtensionSmoothing)
     ->Iterations(2)
     ->Unit(benchmark::kSecond);
 

@@ -5,6 +5,7 @@ add_library(nfdt_geometry
   aabb_tree.cc
   correspondence.cc
   motion_extension.cc
+  laplacian.cc
   head_region.cc
   units.cc
   openings.cc

@@ -8,17 +8,12 @@
 #include "Eigen/SparseCholesky"
 #include "Eigen/SparseCore"
 #include "absl/strings/str_cat.h"
+#include "core/geometry/laplacian.h"
 
 namespace nfdt {
 namespace {
 
 using Sparse = Eigen::SparseMatrix<double>;
-
-// Cotangent weights are clamped into this range, so an obtuse pair of
-// angles (negative cotangents) still links its edge and a sliver does not
-// dominate its neighbours.
-constexpr double kMinEdgeWeight = 1e-2;
-constexpr double kMaxEdgeWeight = 1e2;
 
 bool Takes(ExtensionRole r) { return r != ExtensionRole::kOutside; }
 
@@ -36,51 +31,6 @@ Triangles SurfaceTriangles(const PolygonFaces& faces,
   for (size_t k = 0; k < kept.size(); ++k)
     out.row(static_cast<Eigen::Index>(k)) = all.row(kept[k]);
   return out;
-}
-
-// The cotangent stiffness (#V by #V, symmetric, positive semi-definite: L d
-// is minus the Laplacian) and the lumped vertex areas (#V) of `triangles`.
-void CotangentLaplacian(const Positions& p, const Triangles& triangles,
-                        Sparse* stiffness, Eigen::VectorXd* mass) {
-  const int n = static_cast<int>(p.rows());
-  std::vector<std::pair<std::pair<int, int>, double>> half;
-  half.reserve(static_cast<size_t>(triangles.rows()) * 3);
-  *mass = Eigen::VectorXd::Zero(n);
-  for (int t = 0; t < triangles.rows(); ++t) {
-    const int c[3] = {triangles(t, 0), triangles(t, 1), triangles(t, 2)};
-    const Eigen::RowVector3d e1 = p.row(c[1]) - p.row(c[0]);
-    const Eigen::RowVector3d e2 = p.row(c[2]) - p.row(c[0]);
-    const double area = 0.5 * e1.cross(e2).norm();
-    if (!(area > 0)) continue;
-    for (int k = 0; k < 3; ++k) (*mass)[c[k]] += area / 3;
-    for (int k = 0; k < 3; ++k) {
-      const int i = c[(k + 1) % 3], j = c[(k + 2) % 3];
-      const Eigen::RowVector3d a = p.row(i) - p.row(c[k]);
-      const Eigen::RowVector3d b = p.row(j) - p.row(c[k]);
-      const double cross = a.cross(b).norm();
-      if (!(cross > 0)) continue;
-      half.push_back(
-          {{std::min(i, j), std::max(i, j)}, 0.5 * a.dot(b) / cross});
-    }
-  }
-  std::sort(half.begin(), half.end(),
-            [](const auto& x, const auto& y) { return x.first < y.first; });
-  std::vector<Eigen::Triplet<double>> entries;
-  Eigen::VectorXd diagonal = Eigen::VectorXd::Zero(n);
-  for (size_t k = 0; k < half.size();) {
-    const std::pair<int, int> edge = half[k].first;
-    double w = 0;
-    for (; k < half.size() && half[k].first == edge; ++k) w += half[k].second;
-    w = std::clamp(w, kMinEdgeWeight, kMaxEdgeWeight);
-    entries.emplace_back(edge.first, edge.second, -w);
-    entries.emplace_back(edge.second, edge.first, -w);
-    diagonal[edge.first] += w;
-    diagonal[edge.second] += w;
-  }
-  for (int v = 0; v < n; ++v)
-    if (diagonal[v] > 0) entries.emplace_back(v, v, diagonal[v]);
-  stiffness->resize(n, n);
-  stiffness->setFromTriplets(entries.begin(), entries.end());
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include "core/base/host_memory.h"
 #include "core/base/status_macros.h"
 #include "core/geometry/correspondence.h"
+#include "core/geometry/laplacian.h"
 #include "core/nn/features.h"
 #include "core/nn/identity_prior.h"
 #include "core/nn/model_file.h"
@@ -63,6 +64,9 @@ struct Target {
   // applied; for another topology interpolated from the template's
   // vertices), #tokens by 9.
   nn::VertexMaps prior_maps;
+  // Another topology with a smoothing of the network's correction: over
+  // the tokens' own surface (#tokens vertices); else empty.
+  SurfaceSmoother correction_smoother;
   std::string report;  // how it was registered
   int64_t bytes = 0;
 };
@@ -103,6 +107,11 @@ class TorchEngine : public Engine {
         !std::isfinite(target_options.unit_mm)) {
       return absl::InvalidArgumentError(
           "target units: must be finite and >= 0 (0: detect)");
+    }
+    if (!(target_options.correction_smoothing_mm >= 0) ||
+        !std::isfinite(target_options.correction_smoothing_mm)) {
+      return absl::InvalidArgumentError(
+          "correction smoothing: must be finite and >= 0 mm (0: off)");
     }
     const std::string id = TargetId(neutral, target_options);
     {
@@ -172,6 +181,14 @@ class TorchEngine : public Engine {
     if (model_.config.identity_prior > 0) {
       NFDT_RETURN_IF_ERROR(PriorMaps(placed, target.get()));
     }
+    if (!target->same_topology &&
+        options_.output != EngineOptions::Output::kDeltaTransfer &&
+        target_options.correction_smoothing_mm > 0) {
+      NFDT_ASSIGN_OR_RETURN(
+          target->correction_smoother,
+          TokenSmoother(*target, placed,
+                        target_options.correction_smoothing_mm));
+    }
     FeaturesF features =
         nn::TargetFeatures(model_.config, placed, target->template_at_tokens);
     NFDT_RETURN_IF_ERROR(nn::CatchTorch("encoding the target", [&] {
@@ -189,7 +206,8 @@ class TorchEngine : public Engine {
                     target->at_tokens.barycentric.size() * 12 +
                     target->tokens.size() * 4 + target->prior_maps.size() * 4 +
                     target->followers.num_target_vertices() * 128 +
-                    target->followers.extension.bytes();
+                    target->followers.extension.bytes() +
+                    target->correction_smoother.bytes();
     std::lock_guard<std::mutex> lock(mutex_);
     if (Touch(id) == nullptr) {
       lru_.push_front(id);
@@ -229,13 +247,14 @@ class TorchEngine : public Engine {
     // Every frame's network is launched before any result is read back, so
     // a GPU runs them back to back; each sees its own frame only.
     std::vector<torch::Tensor> normalised(frames.size());
+    std::vector<Positions> deltas(frames.size());
     for (size_t i = 0; i < frames.size(); ++i) {
       if (targets[i] == nullptr) {
         out[i] = NotFound(frames[i].target_id);
         continue;
       }
       absl::StatusOr<torch::Tensor> launched =
-          Launch(*targets[i], frames[i].template_frame);
+          Launch(*targets[i], frames[i].template_frame, &deltas[i]);
       if (launched.ok()) {
         normalised[i] = *std::move(launched);
       } else {
@@ -244,7 +263,7 @@ class TorchEngine : public Engine {
     }
     for (size_t i = 0; i < frames.size(); ++i) {
       if (normalised[i].defined())
-        out[i] = Displacements(*targets[i], normalised[i]);
+        out[i] = Displacements(*targets[i], normalised[i], deltas[i]);
     }
     return out;
   }
@@ -281,8 +300,12 @@ class TorchEngine : public Engine {
   // are those of this frame only, so nothing else in a batch reaches its
   // numbers (a folded batch changes the matrix products' sizes, and BLAS
   // then rounds differently).
+  // `delta_out`, when given and the target smooths the model's correction,
+  // gets delta transfer's displacement at the tokens (#tokens by 3, mm, the
+  // template's frame) for Displacements.
   absl::StatusOr<torch::Tensor> Launch(const Target& target,
-                                       const Positions& frame) {
+                                       const Positions& frame,
+                                       Positions* delta_out) {
     NFDT_RETURN_IF_ERROR(CheckFrame(frame));
     const int64_t nt = target.template_at_tokens.rows();
     Positions frame_at_tokens;
@@ -328,14 +351,18 @@ class TorchEngine : public Engine {
               .to(device_);
       result = net_->Decode(x, target.code, p);
     }));
+    if (delta_out != nullptr && !target.correction_smoother.empty())
+      *delta_out = frame_at_tokens - target.template_at_tokens;
     return result;
   }
 
   // A launched frame's result read back: the displacements in millimetres,
   // in the target's frame and units, at every target vertex (those the
   // template's face does not cover do not move).
+  // `delta`: Launch's delta_out (empty: nothing to smooth).
   absl::StatusOr<Positions> Displacements(const Target& target,
-                                          const torch::Tensor& normalised) {
+                                          const torch::Tensor& normalised,
+                                          const Positions& delta) {
     torch::Tensor r;
     NFDT_RETURN_IF_ERROR(nn::CatchTorch("transfer", [&] {
       r = normalised.to(torch::kCPU, torch::kFloat64).contiguous();
@@ -346,6 +373,13 @@ class TorchEngine : public Engine {
     Positions d(nt, 3);
     for (int64_t i = 0; i < d.size(); ++i) d.data()[i] = values[i] * ds;
     if (target.same_topology) return d;
+    if (delta.rows() == nt) {
+      // The model's correction over delta transfer, smoothed on the
+      // target's surface (TargetOptions::correction_smoothing_mm).
+      Eigen::MatrixXd correction = d - delta;
+      NFDT_RETURN_IF_ERROR(target.correction_smoother.Apply(&correction));
+      d = delta + correction;
+    }
     NFDT_ASSIGN_OR_RETURN(Positions moved,
                           target.at_tokens.ToTargetDisplacements(d));
     Positions all = Positions::Zero(target.neutral.num_vertices(), 3);
@@ -353,6 +387,27 @@ class TorchEngine : public Engine {
     if (target.followers.num_target_vertices() > 0)
       NFDT_RETURN_IF_ERROR(target.followers.Complete(&all));
     return all;
+  }
+
+  // The smoothing of the model's correction over the surface the
+  // target's tokens span: the target's triangles whose corners are all
+  // tokens, at `placed` (#tokens by 3, template frame, mm).
+  static absl::StatusOr<SurfaceSmoother> TokenSmoother(const Target& target,
+                                                       const Positions& placed,
+                                                       double sigma_mm) {
+    std::vector<int> slot(target.neutral.num_vertices(), -1);
+    for (size_t k = 0; k < target.tokens.size(); ++k)
+      slot[target.tokens[k]] = static_cast<int>(k);
+    const Triangles all = Triangulate(target.neutral.faces);
+    std::vector<Eigen::Index> kept;
+    for (Eigen::Index t = 0; t < all.rows(); ++t)
+      if (slot[all(t, 0)] >= 0 && slot[all(t, 1)] >= 0 && slot[all(t, 2)] >= 0)
+        kept.push_back(t);
+    Triangles triangles(static_cast<Eigen::Index>(kept.size()), 3);
+    for (size_t k = 0; k < kept.size(); ++k)
+      for (int c = 0; c < 3; ++c)
+        triangles(static_cast<Eigen::Index>(k), c) = slot[all(kept[k], c)];
+    return SurfaceSmoother::Build(placed, triangles, sigma_mm);
   }
 
   // TargetOptions::prior_placement: a delivered target of another topology
@@ -535,6 +590,14 @@ std::string Engine::TargetId(const Mesh& neutral,
   };
   if (!options.smooth_extension) mark("fade beyond the face");
   if (!options.prior_placement) mark("placement as aligned");
+  if (options.correction_smoothing_mm !=
+      TargetOptions().correction_smoothing_mm) {
+    Hasher h;
+    h.AddValue(key);
+    h.Add("correction smoothing");
+    h.AddValue(options.correction_smoothing_mm);
+    key = h.digest();
+  }
   return HashToHex(key);
 }
 

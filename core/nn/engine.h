@@ -81,6 +81,15 @@ struct TargetOptions {
   // (IdentityPrior::FitPlacement) before the prior and the network read it;
   // not for keep_pose targets.
   bool prior_placement = true;
+  // On a target of another topology, what the model adds to delta transfer
+  // through the same registration (its output minus the template's
+  // displacement at the target's tokens) is smoothed over the target's
+  // surface by a heat kernel of about this width (mm, the template's frame;
+  // core/geometry/laplacian.h, SurfaceSmoother), so a dense real head does
+  // not get creases at its own vertices' spacing; 0: as the model gives it.
+  // For the model as trained and its prior alone (EngineOptions::Output),
+  // not for the template's own topology nor the delta transfer output.
+  double correction_smoothing_mm = 8;
 };
 
 // One frame of a call that may mix targets (Engine::TransferBatch).

@@ -6,6 +6,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "core/base/status_macros.h"
 #include "core/datagen/patch_model.h"
@@ -16,6 +20,7 @@
 #include "core/geometry/shape_checks.h"
 #include "core/nn/engine.h"
 #include "core/synth/world.h"
+#include "tests/geometry/shared_heads.h"
 #include "tests/testing/status_matchers.h"
 #include "tests/testing/test_meshes.h"
 
@@ -437,6 +442,93 @@ TEST(DefaultModelTest, BatchesMixingPeopleGiveEachFrameItsSingleFrameBits) {
     EXPECT_EQ((*together[f] - alone[0]).cwiseAbs().maxCoeff(), 0.0)
         << "frame " << f;
   }
+}
+
+
+// The shapes of the template rig carried onto a real head of ../shared/data
+// (`relative`; units given, 0: detected) by `engine`, checked as
+// `nfdt transfer-rig` checks them; nullopt when the head is absent.
+std::optional<ShapeCheckSummary> RealHeadChecks(
+    Engine& engine, const std::string& relative, double unit_mm,
+    double correction_smoothing_mm) {
+  const std::optional<Mesh> head = testing::ReadSharedMesh(relative);
+  if (!head) return std::nullopt;
+  TargetOptions options;
+  options.unit_mm = unit_mm;
+  options.correction_smoothing_mm = correction_smoothing_mm;
+  absl::StatusOr<std::string> id = engine.RegisterTarget(*head, options);
+  EXPECT_OK(id.status());
+  if (!id.ok()) return std::nullopt;
+  const Rig& rig = engine.template_rig();
+  std::vector<Positions> frames;
+  for (const Blendshape& s : rig.shapes) frames.push_back(s.positions);
+  absl::StatusOr<std::vector<Positions>> moved = engine.Transfer(*id, frames);
+  EXPECT_OK(moved.status());
+  if (!moved.ok()) return std::nullopt;
+  Rig target;
+  target.neutral = *head;
+  for (size_t k = 0; k < frames.size(); ++k)
+    target.shapes.push_back(
+        {rig.shapes[k].name, head->positions + (*moved)[k]});
+  ShapeCheckOptions check_options;
+  check_options.registration.alignment.target_unit_mm = unit_mm;
+  absl::StatusOr<ShapeCheckSummary> checks =
+      CheckShapes(rig, target, check_options);
+  EXPECT_OK(checks.status());
+  if (!checks.ok()) return std::nullopt;
+  return *std::move(checks);
+}
+
+// On the real heads (the ICT kit's head in cm, the MakeHuman body in dm)
+// the shipped model flags no more of the rig's 26 shapes than its own
+// identity prior alone (shape_checks.h: lips that stay shut, lids that do
+// not close or cross, flipped triangles, stretched edges) and opens the
+// lips on jawOpen; on the ICT head it flags none, as issue 26 asks (the
+// lips open, each blink closes 80% of its lid's gap, no skin triangle
+// flips). Measured 2026-12-25: ICT 0 (prior 0, delta transfer 0; jawOpen
+// lips 0.82, blinks 90% / 91%), MakeHuman 5 (prior 5, delta 3: the lids
+// cross by 1.3 mm on both blinks). Without the smoothing of what the model
+// adds to delta transfer (TargetOptions::correction_smoothing_mm = 0) the
+// network creases both heads around the mouth and flags 11 shapes on each
+// (jawOpen: 19 and 20 flipped triangles), which the test shows fails.
+TEST(DefaultModelTest, OnRealHeadsTheNetworkFlagsNoMoreShapesThanItsPrior) {
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> model, LoadDefaultModel());
+  ASSERT_OK_AND_ASSIGN(
+      std::unique_ptr<Engine> prior,
+      LoadDefaultModel(EngineOptions::Output::kIdentityPriorOnly));
+  const double smoothing = TargetOptions().correction_smoothing_mm;
+  int heads = 0;
+  for (const auto& [relative, unit_mm] :
+       std::vector<std::pair<std::string, double>>{
+           {"ict-facekit/generic_neutral_mesh.obj", 0},
+           {"makehuman/makehuman_character.obj", 100}}) {
+    SCOPED_TRACE(relative);
+    const auto with_prior = RealHeadChecks(*prior, relative, unit_mm, smoothing);
+    if (!with_prior) continue;
+    ++heads;
+    const auto shipped = RealHeadChecks(*model, relative, unit_mm, smoothing);
+    const auto unsmoothed = RealHeadChecks(*model, relative, unit_mm, 0);
+    ASSERT_TRUE(shipped && unsmoothed);
+    std::printf("%s: shapes flagged: model %d, its prior %d, unsmoothed %d\n",
+                relative.c_str(), shipped->flagged, with_prior->flagged,
+                unsmoothed->flagged);
+    EXPECT_LE(shipped->flagged, with_prior->flagged);
+    EXPECT_GT(unsmoothed->flagged, with_prior->flagged)
+        << "the bound no longer tells the smoothing's work apart";
+    const bool ict = relative.rfind("ict-facekit/", 0) == 0;
+    if (ict) EXPECT_EQ(shipped->flagged, 0);
+    for (const ShapeCheck& c : shipped->shapes) {
+      if (ict) EXPECT_EQ(c.flipped_target, 0) << c.BriefReport();
+      if (c.name == "jawOpen") {
+        ASSERT_TRUE(c.lips_checked && c.lips_measured);
+        EXPECT_GE(c.lip_opening_ratio, 0.7) << c.BriefReport();
+      }
+      for (int e = 0; e < 2 && ict && c.name.rfind("eyeBlink_", 0) == 0; ++e)
+        if (c.lids_checked[e] && c.lids_measured[e])
+          EXPECT_GE(c.lid_closure_target[e], 0.8) << c.BriefReport();
+    }
+  }
+  if (heads == 0) GTEST_SKIP() << "no real heads under ../shared/data";
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 
 #include "core/base/files.h"
 #include "core/base/hash.h"
+#include "core/base/status_macros.h"
 #include "core/geometry/correspondence.h"
 #include "core/nn/engine.h"
 #include "core/nn/features.h"
@@ -816,30 +817,45 @@ TEST_F(EngineTest, IdentityRankMapReachesEveryVertexThroughTheCache) {
   EXPECT_EQ(MaxDiff(*mixed[2], b[0]), 0.0);
 }
 
+// Two untrained block-free models with a vertex table (TinyConfig): one
+// as made, at `plain_path`, and one with a code set on template vertex
+// `coded_vertex`, at `coded_path` (that one also to `coded`).
+absl::Status WriteVertexCodeModels(const Rig& rig, int coded_vertex,
+                                   const std::string& plain_path,
+                                   const std::string& coded_path,
+                                   ModelFile* coded) {
+  ModelConfig c = TinyConfig();
+  c.blocks = 0;
+  c.vertex_codes = rig.neutral.num_vertices();
+  NFDT_ASSIGN_OR_RETURN(*coded, UntrainedModel(c, rig));
+  NFDT_RETURN_IF_ERROR(WriteModelFile(plain_path, *coded));
+  for (WeightTensor& w : coded->weights)
+    if (w.name == "vertex_table")
+      for (int k = 0; k < 16; ++k)
+        w.values[coded_vertex * 16 + k] = std::cos(1.0f + k);
+  return WriteModelFile(coded_path, *coded);
+}
+
 // The vertex table: a block-free network without the delta skip is
 // pointwise, so a code set on template vertex 5 moves the target at that
 // vertex only (same topology), and on another topology exactly at the target
 // vertices whose corresponding template triangle has vertex 5 as a corner.
 TEST_F(EngineTest, VertexCodesMoveTheirOwnVertexAndFollowTheCorrespondence) {
-  ModelConfig c = TinyConfig();
-  c.blocks = 0;
-  c.vertex_codes = 64;
-  ASSERT_OK_AND_ASSIGN(ModelFile m, UntrainedModel(c, rig_));
-  const std::string plain_path = TempPath("engine_codes0.nfdt");
-  ASSERT_OK(WriteModelFile(plain_path, m));
   const int coded_vertex = 5;
-  for (WeightTensor& w : m.weights)
-    if (w.name == "vertex_table")
-      for (int k = 0; k < 16; ++k)
-        w.values[coded_vertex * 16 + k] = std::cos(1.0f + k);
+  const std::string plain_path = TempPath("engine_codes0.nfdt");
   const std::string path = TempPath("engine_codes.nfdt");
-  ASSERT_OK(WriteModelFile(path, m));
+  ModelFile m;
+  ASSERT_OK(WriteVertexCodeModels(rig_, coded_vertex, plain_path, path, &m));
   ASSERT_OK_AND_ASSIGN(auto plain, Engine::Load(plain_path, {}));
   ASSERT_OK_AND_ASSIGN(auto coded, Engine::Load(path, {}));
   const std::vector<Positions> frame{rig_.shapes[0].positions};
+  // The network's own reading: its output not smoothed over the target
+  // (TargetOptions::correction_smoothing_mm), which spreads a change.
+  TargetOptions pointwise;
+  pointwise.correction_smoothing_mm = 0;
   auto change = [&](const Mesh& target) {
-    auto a = plain->Transfer(*plain->RegisterTarget(target), frame);
-    auto b = coded->Transfer(*coded->RegisterTarget(target), frame);
+    auto a = plain->Transfer(*plain->RegisterTarget(target, pointwise), frame);
+    auto b = coded->Transfer(*coded->RegisterTarget(target, pointwise), frame);
     EXPECT_TRUE(a.ok() && b.ok());
     return Eigen::VectorXd(((*a)[0] - (*b)[0]).rowwise().norm());
   };
@@ -884,6 +900,65 @@ TEST_F(EngineTest, VertexCodesMoveTheirOwnVertexAndFollowTheCorrespondence) {
               StatusIs(absl::StatusCode::kInvalidArgument,
                        HasSubstr("vertex_codes 63 is not the template's "
                                  "vertex count 64")));
+}
+
+// On a target of another topology what the model adds to delta transfer is
+// smoothed over the target's surface (TargetOptions::
+// correction_smoothing_mm): the pointwise change one vertex code makes
+// spreads to more vertices and its peak falls, while the template's own
+// topology and the delta transfer output are left as they are.
+TEST_F(EngineTest, TheModelsCorrectionIsSmoothedOnAnotherTopologyOnly) {
+  const std::string plain_path = TempPath("engine_smooth0.nfdt");
+  const std::string path = TempPath("engine_smooth.nfdt");
+  ModelFile m;
+  ASSERT_OK(WriteVertexCodeModels(rig_, 5, plain_path, path, &m));
+  ASSERT_OK_AND_ASSIGN(auto plain, Engine::Load(plain_path, {}));
+  ASSERT_OK_AND_ASSIGN(auto coded, Engine::Load(path, {}));
+  EngineOptions delta_options;
+  delta_options.output = EngineOptions::Output::kDeltaTransfer;
+  ASSERT_OK_AND_ASSIGN(auto delta, Engine::Load(path, delta_options));
+  const std::vector<Positions> frame{rig_.shapes[0].positions};
+  auto run = [&](Engine& e, const Mesh& target, double sigma) {
+    TargetOptions o;
+    o.correction_smoothing_mm = sigma;
+    absl::StatusOr<std::string> id = e.RegisterTarget(target, o);
+    EXPECT_OK(id.status());
+    absl::StatusOr<std::vector<Positions>> d = e.Transfer(*id, frame);
+    EXPECT_OK(d.status());
+    return d.ok() ? (*d)[0] : Positions();
+  };
+  auto change = [&](const Mesh& target, double sigma) {
+    return Eigen::VectorXd(
+        (run(*coded, target, sigma) - run(*plain, target, sigma))
+            .rowwise()
+            .norm());
+  };
+  const Mesh other = GridPatch(13, 14);
+  const Eigen::VectorXd sharp = change(other, 0), smooth = change(other, 8);
+  ASSERT_EQ(sharp.size(), smooth.size());
+  auto reached = [](const Eigen::VectorXd& x) {
+    return static_cast<int>((x.array() > 1e-3 * x.maxCoeff()).count());
+  };
+  std::printf(
+      "one vertex code's change: peak %.3g mm on %d vertices as the network "
+      "gives it, %.3g mm on %d smoothed (8 mm)\n",
+      sharp.maxCoeff(), reached(sharp), smooth.maxCoeff(), reached(smooth));
+  EXPECT_GT(sharp.maxCoeff(), 1e-3);
+  EXPECT_LT(smooth.maxCoeff(), 0.8 * sharp.maxCoeff());
+  EXPECT_GT(reached(smooth), reached(sharp));
+  // The template's topology (the grid of 8 x 8 is the template's own), and
+  // delta transfer, do not change with it.
+  const Mesh same = GridPatch(8, 14);
+  EXPECT_EQ(MaxDiff(run(*coded, same, 0), run(*coded, same, 8)), 0.0);
+  EXPECT_EQ(MaxDiff(run(*delta, other, 0), run(*delta, other, 8)), 0.0);
+  // A width that is not a finite number >= 0 is refused.
+  for (double sigma : {-1.0, std::nan("")}) {
+    TargetOptions o;
+    o.correction_smoothing_mm = sigma;
+    EXPECT_THAT(coded->RegisterTarget(other, o),
+                StatusIs(absl::StatusCode::kInvalidArgument,
+                         HasSubstr("correction smoothing")));
+  }
 }
 
 // People on the engine's grid whose motion is the template's scaled by a

@@ -1,5 +1,6 @@
 // nfdt transfer / nfdt transfer-rig: a trained model applied to one target.
 
+#include <cmath>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -22,6 +23,7 @@ struct EngineFlags {
   std::string model, target, device = "cpu", units = "auto", up = "auto",
                              front = "auto", method = "nfdt";
   int threads = 0;
+  double correction_smoothing_mm = TargetOptions().correction_smoothing_mm;
   bool keep_pose = false, map_template = false, lid_travel = true,
        smooth_extension = true, prior_placement = true;
   void Add(FlagSet& flags) {
@@ -60,6 +62,12 @@ struct EngineFlags {
                "target (another topology) where the prior's model of "
                "neutrals puts it before the model reads it; "
                "--prior-placement=false keeps the alignment's placement");
+    flags.Double("correction-smoothing-mm", &correction_smoothing_mm,
+                 "a target of another topology: smooth what the model adds "
+                 "to delta transfer over the target's surface by a heat "
+                 "kernel of about this width in mm, so a dense head gets no "
+                 "creases at its vertices' spacing (methods nfdt and prior); "
+                 "0 keeps it as the model gives it");
     flags.Bool("map-template", &map_template,
                "frames authored against another neutral of the model's "
                "topology: move them onto the model's template (frame - given "
@@ -108,6 +116,11 @@ absl::StatusOr<TargetOptions> ReadTargetFlags(const EngineFlags& f) {
   to.lid_travel = f.lid_travel;
   to.smooth_extension = f.smooth_extension;
   to.prior_placement = f.prior_placement;
+  if (!(f.correction_smoothing_mm >= 0) ||
+      !std::isfinite(f.correction_smoothing_mm))
+    return absl::InvalidArgumentError(
+        "--correction-smoothing-mm: must be finite and >= 0 (0: off)");
+  to.correction_smoothing_mm = f.correction_smoothing_mm;
   return to;
 }
 

@@ -1,6 +1,7 @@
 #include "training/tool/methods.h"
 
 #include <algorithm>
+#include <cmath>
 #include <memory>
 
 #include "absl/strings/str_cat.h"
@@ -24,6 +25,11 @@ void MethodFlags::Add(FlagSet& flags) {
              "frames authored against another neutral of the model's "
              "topology: move them onto the model's template (frame - given "
              "neutral + model neutral) instead of refusing");
+  flags.Double("correction-smoothing-mm", &correction_smoothing_mm,
+               "rows prior, network and nfdt on targets of another "
+               "topology: smooth what the model adds to delta transfer over "
+               "the target's surface by a heat kernel of about this width in "
+               "mm (0: off)");
 }
 
 const std::vector<std::string>& MethodNames() {
@@ -34,7 +40,7 @@ const std::vector<std::string>& MethodNames() {
 
 Method MakeModelMethod(const std::string& name, const std::string& model_path,
                        const std::string& device, EngineOptions::Output output,
-                       bool map_template) {
+                       bool map_template, double correction_smoothing_mm) {
   Method m;
   m.name = name;
   if (model_path.empty()) {
@@ -75,7 +81,7 @@ Method MakeModelMethod(const std::string& name, const std::string& model_path,
     }
     return s;
   };
-  m.transfer = [shared, map_template](
+  m.transfer = [shared, map_template, correction_smoothing_mm](
                    const Mesh& tmpl, const Mesh& target,
                    const std::vector<Positions>& frames,
                    bool delivered) -> absl::StatusOr<std::vector<Positions>> {
@@ -96,6 +102,7 @@ Method MakeModelMethod(const std::string& name, const std::string& model_path,
     }
     TargetOptions registered;  // database subjects: the template's frame
     registered.keep_pose = !delivered;
+    registered.correction_smoothing_mm = correction_smoothing_mm;
     absl::StatusOr<std::string> id = shared->RegisterTarget(target, registered);
     if (!id.ok()) return id.status();
     absl::StatusOr<std::vector<Positions>> d = shared->Transfer(*id, *input);
@@ -107,6 +114,10 @@ Method MakeModelMethod(const std::string& name, const std::string& model_path,
 }
 
 absl::StatusOr<std::vector<Method>> SelectMethods(const MethodFlags& flags) {
+  if (!(flags.correction_smoothing_mm >= 0) ||
+      !std::isfinite(flags.correction_smoothing_mm))
+    return absl::InvalidArgumentError(
+        "--correction-smoothing-mm: must be finite and >= 0 (0: off)");
   std::vector<std::string> wanted;
   for (absl::string_view part : absl::StrSplit(flags.methods, ',')) {
     const std::string name(part);
@@ -131,17 +142,20 @@ absl::StatusOr<std::vector<Method>> SelectMethods(const MethodFlags& flags) {
     if (name == "prior") {
       methods.push_back(MakeModelMethod(
           name, flags.model, flags.device,
-          EngineOptions::Output::kIdentityPriorOnly, flags.map_template));
+          EngineOptions::Output::kIdentityPriorOnly, flags.map_template,
+          flags.correction_smoothing_mm));
     }
     if (name == "network") {
       methods.push_back(MakeModelMethod(name, flags.network_model, flags.device,
                                         EngineOptions::Output::kModel,
-                                        flags.map_template));
+                                        flags.map_template,
+                                        flags.correction_smoothing_mm));
     }
     if (name == "nfdt") {
       methods.push_back(MakeModelMethod(name, flags.model, flags.device,
                                         EngineOptions::Output::kModel,
-                                        flags.map_template));
+                                        flags.map_template,
+                                        flags.correction_smoothing_mm));
     }
   }
   return methods;

@@ -27,6 +27,8 @@ struct MethodFlags {
   // moved onto the model's template (frame - given + model neutral) instead
   // of being refused.
   bool map_template = false;
+  // TargetOptions::correction_smoothing_mm for targets of another topology.
+  double correction_smoothing_mm = TargetOptions().correction_smoothing_mm;
 
   void Add(FlagSet& flags);
 };
@@ -35,7 +37,8 @@ struct MethodFlags {
 const std::vector<std::string>& MethodNames();
 
 // The methods `flags.methods` names, in table order. INVALID_ARGUMENT
-// (starting with "--method") naming an unknown one.
+// (starting with "--method") naming an unknown one, or starting with
+// "--correction-smoothing-mm" for a negative or non-finite width.
 absl::StatusOr<std::vector<Method>> SelectMethods(const MethodFlags& flags);
 
 // One model through the engine as a method named `name`: unavailable (with
@@ -43,9 +46,11 @@ absl::StatusOr<std::vector<Method>> SelectMethods(const MethodFlags& flags);
 // check_template refuses (FAILED_PRECONDITION, core/geometry/
 // template_match.h) a template neutral that is not the model's, unless
 // `map_template`, when its transfer maps the frames onto the model's.
+// Targets of another topology are registered with
+// `correction_smoothing_mm` (TargetOptions).
 Method MakeModelMethod(const std::string& name, const std::string& model_path,
                        const std::string& device, EngineOptions::Output output,
-                       bool map_template);
+                       bool map_template, double correction_smoothing_mm);
 
 }  // namespace nfdt::tool
 
