@@ -98,8 +98,8 @@ TEST(EvaluationTest, FailedMethodIsReportedNotFatal) {
 }
 
 // A face on a body: only the scored vertices count, the method is told the
-// target is delivered, and a body that moves is named in the case's note
-// (with the figures kept).
+// target is delivered, a body that moves is named in the case's note (with
+// the figures kept), and its heat maps draw the face's errors on the body.
 TEST(EvaluationTest, ScoredVerticesAndABodyThatMoves) {
   World w = MakeWorld(2);
   NamedCase& c = w.cases[0];
@@ -131,8 +131,16 @@ TEST(EvaluationTest, ScoredVerticesAndABodyThatMoves) {
     }
     return out;
   };
-  ASSERT_OK_AND_ASSIGN(EvalReport r, EvaluateCases(w.tmpl, {c}, {exact}, {}));
+  EvalOptions options;
+  options.render_dir =
+      std::string(NFDT_BINARY_DIR) + "/tests/evaluation/tmp_body_renders";
+  options.render.width = 64;
+  options.render.height = 64;
+  ASSERT_OK_AND_ASSIGN(EvalReport r,
+                       EvaluateCases(w.tmpl, {c}, {exact}, options));
   ASSERT_EQ(r.cases.size(), 1u);
+  EXPECT_EQ(r.images.size(), 2u);  // worst and median
+  for (const std::string& image : r.images) EXPECT_TRUE(FileExists(image));
   EXPECT_EQ(told, std::vector<bool>{true});
   EXPECT_LT(r.cases[0].stats.mean_mm, 1e-9);  // the body is not scored
   EXPECT_EQ(r.cases[0].stats.frames, 2);

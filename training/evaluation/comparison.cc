@@ -4,6 +4,11 @@
 #include "core/base/status_macros.h"
 
 namespace nfdt {
+namespace {
+
+constexpr double kUnscoredGrey = 0.72;
+
+}  // namespace
 
 absl::StatusOr<ImageRgb> RenderComparison(const PolygonFaces& template_faces,
                                           const Positions& template_frame,
@@ -30,12 +35,15 @@ absl::StatusOr<ImageRgb> RenderComparison(const PolygonFaces& template_faces,
   for (const TargetView& v : views) {
     Positions colors;
     if (v.error_mm.size() > 0) {
-      if (v.error_mm.size() != v.positions.rows()) {
+      if (v.error_mm.size() > v.positions.rows()) {
         return absl::InvalidArgumentError(
             absl::StrCat("render: ", v.title, ": ", v.error_mm.size(),
                          " errors for ", v.positions.rows(), " vertices"));
       }
-      colors = HeatColors(v.error_mm, options.max_error_mm);
+      // Vertices past the scored ones: the grey of an unscored surface.
+      colors = Positions::Constant(v.positions.rows(), 3, kUnscoredGrey);
+      colors.topRows(v.error_mm.size()) =
+          HeatColors(v.error_mm, options.max_error_mm);
       any_heat = true;
     }
     NFDT_ASSIGN_OR_RETURN(
