@@ -479,7 +479,10 @@ absl::StatusOr<EvalCaseResult> World::GenerateEvalCase(int index) const {
 
 absl::StatusOr<EvalCaseResult> World::GenerateProductionCase(
     const EvalCaseSpec& spec, const Identity& person) const {
-  // The same person with the lips together, meshed as artists mesh heads.
+  // The same person with the lips together, meshed as artists mesh heads:
+  // one skin from the face round the back of the head and down the neck
+  // (no border where the template's face ends, as on a real head), an
+  // inner mouth, eyeballs and teeth.
   Identity identity = person;
   identity.lip_gap_scale = 0.1;
   Rng rng = Rng::Stream(identity.field_seed, 31);
@@ -489,8 +492,7 @@ absl::StatusOr<EvalCaseResult> World::GenerateProductionCase(
   NFDT_ASSIGN_OR_RETURN(
       const ProductionHead head,
       ProductionHead::Build(tess, target.neutral(),
-                            {/*joined_skin=*/options_.whole_head,
-                             /*triangles=*/false}));
+                            {/*joined_skin=*/true, /*triangles=*/false}));
   // Its own pose (turned up to 15 degrees, standing height) and units.
   const double deg = kPi / 180;
   RigidMotion pose =

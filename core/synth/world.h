@@ -118,8 +118,9 @@ struct EvalCaseSpec {
   // of the database; only the face's vertices are scored.
   bool on_body = false;
   // The target is the subject's face as a production head (production_
-  // head.h) on a production tessellation, its lips together, in its own
-  // units and pose; delivered like on_body, only the face's vertices scored.
+  // head.h, its skin joined round the back of the head and down the neck)
+  // on a production tessellation, its lips together, in its own units and
+  // pose; delivered like on_body, only the face's vertices scored.
   bool production = false;
 };
 
