@@ -42,6 +42,11 @@ constexpr nn::PlacementPrior kPlacementPrior{/*shift_sd_mm=*/1.0,
                                              /*turn_sd_deg=*/0.5,
                                              /*rounds=*/3};
 
+// The gate of a smoothed correction (TargetOptions::correction_smoothing_mm)
+// for a model trained without one (ModelConfig::correction_gate_mm): the
+// shipped recipe's.
+constexpr double kSmoothedCorrectionGateMm = 0.3;
+
 using nn::FeaturesF;
 
 const char* const kAxis[3] = {"x", "y", "z"};
@@ -375,9 +380,16 @@ class TorchEngine : public Engine {
     if (target.same_topology) return d;
     if (delta.rows() == nt) {
       // The model's correction over delta transfer, smoothed on the
-      // target's surface (TargetOptions::correction_smoothing_mm).
+      // target's surface (TargetOptions::correction_smoothing_mm), then
+      // gated again to where the template moves, as the network's own
+      // correction is, so the smoothing does not spill onto still skin.
       Eigen::MatrixXd correction = d - delta;
       NFDT_RETURN_IF_ERROR(target.correction_smoother.Apply(&correction));
+      const double gate_mm = model_.config.correction_gate_mm > 0
+                                 ? model_.config.correction_gate_mm
+                                 : kSmoothedCorrectionGateMm;
+      for (int k = 0; k < nt; ++k)
+        correction.row(k) *= 1 - std::exp(-delta.row(k).norm() / gate_mm);
       d = delta + correction;
     }
     NFDT_ASSIGN_OR_RETURN(Positions moved,

@@ -86,7 +86,10 @@ struct TargetOptions {
   // displacement at the target's tokens) is smoothed over the target's
   // surface by a heat kernel of about this width (mm, the template's frame;
   // core/geometry/laplacian.h, SurfaceSmoother), so a dense real head does
-  // not get creases at its own vertices' spacing; 0: as the model gives it.
+  // not get creases at its own vertices' spacing, then gated again to where
+  // the template moves (ModelConfig::correction_gate_mm, 0.3 mm for a model
+  // without one), so skin the template leaves still stays still; 0: as the
+  // model gives it.
   // For the model as trained and its prior alone (EngineOptions::Output),
   // not for the template's own topology nor the delta transfer output.
   double correction_smoothing_mm = 8;

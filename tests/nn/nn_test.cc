@@ -918,18 +918,19 @@ TEST_F(EngineTest, TheModelsCorrectionIsSmoothedOnAnotherTopologyOnly) {
   delta_options.output = EngineOptions::Output::kDeltaTransfer;
   ASSERT_OK_AND_ASSIGN(auto delta, Engine::Load(path, delta_options));
   const std::vector<Positions> frame{rig_.shapes[0].positions};
-  auto run = [&](Engine& e, const Mesh& target, double sigma) {
+  auto run = [&](Engine& e, const Mesh& target, double sigma,
+                 const std::vector<Positions>& frames) {
     TargetOptions o;
     o.correction_smoothing_mm = sigma;
     absl::StatusOr<std::string> id = e.RegisterTarget(target, o);
     EXPECT_OK(id.status());
-    absl::StatusOr<std::vector<Positions>> d = e.Transfer(*id, frame);
+    absl::StatusOr<std::vector<Positions>> d = e.Transfer(*id, frames);
     EXPECT_OK(d.status());
     return d.ok() ? (*d)[0] : Positions();
   };
   auto change = [&](const Mesh& target, double sigma) {
     return Eigen::VectorXd(
-        (run(*coded, target, sigma) - run(*plain, target, sigma))
+        (run(*coded, target, sigma, frame) - run(*plain, target, sigma, frame))
             .rowwise()
             .norm());
   };
@@ -949,8 +950,25 @@ TEST_F(EngineTest, TheModelsCorrectionIsSmoothedOnAnotherTopologyOnly) {
   // The template's topology (the grid of 8 x 8 is the template's own), and
   // delta transfer, do not change with it.
   const Mesh same = GridPatch(8, 14);
-  EXPECT_EQ(MaxDiff(run(*coded, same, 0), run(*coded, same, 8)), 0.0);
-  EXPECT_EQ(MaxDiff(run(*delta, other, 0), run(*delta, other, 8)), 0.0);
+  EXPECT_EQ(MaxDiff(run(*coded, same, 0, frame), run(*coded, same, 8, frame)),
+            0.0);
+  EXPECT_EQ(
+      MaxDiff(run(*delta, other, 0, frame), run(*delta, other, 8, frame)),
+      0.0);
+  // Skin the template leaves still stays still: with a frame that moves one
+  // template vertex, the smoothed model moves no target vertex that delta
+  // transfer leaves where it is (the correction is gated again).
+  Positions one = rig_.neutral.positions;
+  one.row(20) += Eigen::RowVector3d(0.5, -1, 2);
+  const Positions moved_delta = run(*delta, other, 8, {one});
+  const Positions moved_model = run(*coded, other, 8, {one});
+  int still = 0;
+  for (Eigen::Index v = 0; v < moved_delta.rows(); ++v) {
+    if (moved_delta.row(v).squaredNorm() > 0) continue;
+    ++still;
+    EXPECT_EQ(moved_model.row(v).squaredNorm(), 0.0) << "vertex " << v;
+  }
+  EXPECT_GT(still, 100);
   // A width that is not a finite number >= 0 is refused.
   for (double sigma : {-1.0, std::nan("")}) {
     TargetOptions o;
