@@ -37,7 +37,7 @@ struct FitOptions {
   // away), pull nothing. Border pairs are exempt from both: border normals
   // are unreliable, and where two lips touch the closest face of either is
   // a tie, so a gate there would turn on rounding noise.
-  double outlier_factor = 3.0;
+  double outlier_factor = 6.0;
   double max_normal_degrees = 90.0;
   // A template border vertex (mouth, eyes, mask edge) is pulled onto the
   // target's nearest border when that is at most this many mean template

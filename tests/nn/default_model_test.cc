@@ -311,19 +311,19 @@ TEST(DefaultModelTest, AFaceOnAWholeBodyMovesAsTheFaceAlone) {
 // model's error on the heads within 1.15 times its error on the irregular
 // faces; by the area mean (metrics.h: the production mesh is about three
 // times as dense at the mouth and eyes, where errors are largest, so the
-// per-vertex mean weighs those more) it measures 1.249 here (1.47 per
-// vertex; on the three test worlds 1.16, its prior alone 1.13, README.md),
+// per-vertex mean weighs those more) it measures 1.199 here (1.43 per
+// vertex; on the three test worlds 1.151, its prior alone 1.126, README.md),
 // so the bar is not met and this is a guard on the measured figure
 // (kMaxProductionRatio). Until 2026-12-25 the heads' cranium and neck were
 // parts of their own and the face's border lay exactly where the
 // template's face ends, which the registration pins the template's edge to
 // (a real head has no such border): 1.025 by area then. Through the same
 // heads the model passes issue 26's shape checks: jawOpen parts the lips
-// by at least 70% of the template's opening at the head's size (1.11,
-// 1.05), eyeBlink closes at least 80% of each lid's gap (93-96%), and no
-// skin triangle flips; mouthFunnel's lips open 0.72 and 0.64 of the
+// by at least 70% of the template's opening at the head's size (1.08,
+// 1.05), eyeBlink closes at least 80% of each lid's gap (93-95%), and no
+// skin triangle flips; mouthFunnel's lips open 0.71 and 0.66 of the
 // template's, flagged below 0.7 on the second head (guarded at 0.6).
-constexpr double kMaxProductionRatio = 1.3;
+constexpr double kMaxProductionRatio = 1.25;
 constexpr double kMinFunnelRatio = 0.6;
 TEST(DefaultModelTest, AProductionHeadMovesWithinItsMeasuredRatioOfAnIrregularFace) {
   ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine, LoadDefaultModel());
@@ -500,7 +500,7 @@ std::optional<ShapeCheckSummary> RealHeadChecks(
 // open by 70% of the template's opening, each blink closes 80% of its
 // lid's gap, no skin triangle flips). Measured 2026-12-25: ICT 1 flagged
 // (prior 1, delta transfer 0: the right lids cross by 0.7 mm, the limit
-// 0.68; jawOpen lips 0.82, blinks 91% / 91%, no flip on any shape),
+// 0.68; jawOpen lips 0.85, blinks 90% / 90%, no flip on any shape),
 // MakeHuman 5 (prior 5, delta 3: the lids cross by 1.0-1.4 mm on both
 // blinks). Without the smoothing of what the model adds to delta transfer
 // (TargetOptions::correction_smoothing_mm = 0) the network creases both
