@@ -250,8 +250,8 @@ void BM_Transfer(benchmark::State& state) {
   for (const Blendshape& s : d.engine->template_rig().shapes)
     frames.push_back(s.positions);
   absl::StatusOr<std::string> id = d.engine->RegisterTarget(
-      body, Registration(0, Smooth(state),
-                         static_cast<double>(state.range(2))));
+      body,
+      Registration(0, Smooth(state), static_cast<double>(state.range(2))));
   if (!id.ok()) return state.SkipWithError(id.status().ToString().c_str());
   ResetPeak();
   int moved = 0;

@@ -112,9 +112,11 @@ absl::Status SurfaceSmoother::Apply(Eigen::MatrixXd* field) const {
 
 size_t SurfaceSmoother::bytes() const {
   if (solver_ == nullptr) return 0;
-  const Eigen::Index nonzeros = solver_->system.matrixL().nestedExpression().nonZeros();
+  const Eigen::Index nonzeros =
+      solver_->system.matrixL().nestedExpression().nonZeros();
   return static_cast<size_t>(nonzeros) * (sizeof(double) + sizeof(int)) +
-         static_cast<size_t>(num_vertices_) * (3 * sizeof(double) + 2 * sizeof(int));
+         static_cast<size_t>(num_vertices_) *
+             (3 * sizeof(double) + 2 * sizeof(int));
 }
 
 }  // namespace nfdt

@@ -325,7 +325,8 @@ TEST(DefaultModelTest, AFaceOnAWholeBodyMovesAsTheFaceAlone) {
 // template's, flagged below 0.7 on the second head (guarded at 0.6).
 constexpr double kMaxProductionRatio = 1.25;
 constexpr double kMinFunnelRatio = 0.6;
-TEST(DefaultModelTest, AProductionHeadMovesWithinItsMeasuredRatioOfAnIrregularFace) {
+TEST(DefaultModelTest,
+     AProductionHeadMovesWithinItsMeasuredRatioOfAnIrregularFace) {
   ASSERT_OK_AND_ASSIGN(std::unique_ptr<Engine> engine, LoadDefaultModel());
   synth::WorldOptions o;
   ASSERT_OK_AND_ASSIGN(o.people_seed, synth::TestWorldPeopleSeed(1));
@@ -457,7 +458,6 @@ TEST(DefaultModelTest, BatchesMixingPeopleGiveEachFrameItsSingleFrameBits) {
   }
 }
 
-
 // The shapes of the template rig carried onto a real head of ../shared/data
 // (`relative`; units given, 0: detected) by `engine`, checked as
 // `nfdt transfer-rig` checks them; nullopt when the head is absent.
@@ -518,7 +518,8 @@ TEST(DefaultModelTest, OnRealHeadsTheNetworkFlagsNoMoreShapesThanItsPrior) {
            {"ict-facekit/generic_neutral_mesh.obj", 0},
            {"makehuman/makehuman_character.obj", 100}}) {
     SCOPED_TRACE(relative);
-    const auto with_prior = RealHeadChecks(*prior, relative, unit_mm, smoothing);
+    const auto with_prior =
+        RealHeadChecks(*prior, relative, unit_mm, smoothing);
     if (!with_prior) continue;
     ++heads;
     const auto shipped = RealHeadChecks(*model, relative, unit_mm, smoothing);

@@ -952,9 +952,8 @@ TEST_F(EngineTest, TheModelsCorrectionIsSmoothedOnAnotherTopologyOnly) {
   const Mesh same = GridPatch(8, 14);
   EXPECT_EQ(MaxDiff(run(*coded, same, 0, frame), run(*coded, same, 8, frame)),
             0.0);
-  EXPECT_EQ(
-      MaxDiff(run(*delta, other, 0, frame), run(*delta, other, 8, frame)),
-      0.0);
+  EXPECT_EQ(MaxDiff(run(*delta, other, 0, frame), run(*delta, other, 8, frame)),
+            0.0);
   // Skin the template leaves still stays still: with a frame that moves one
   // template vertex, the smoothed model moves no target vertex that delta
   // transfer leaves where it is (the correction is gated again).

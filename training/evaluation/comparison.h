@@ -16,8 +16,8 @@
 namespace nfdt {
 
 struct TargetView {
-  std::string title;         // "GROUND TRUTH", "DELTA", "DT", "NFDT"
-  Positions positions;       // #Vtarget by 3, mm
+  std::string title;    // "GROUND TRUTH", "DELTA", "DT", "NFDT"
+  Positions positions;  // #Vtarget by 3, mm
   // #Vtarget, or the first n <= #Vtarget vertices' (the scored ones of a
   // face on a body or a delivered head; the rest are drawn grey), or
   // empty: shaded without heat map.

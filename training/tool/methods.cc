@@ -140,10 +140,10 @@ absl::StatusOr<std::vector<Method>> SelectMethods(const MethodFlags& flags) {
     if (name == "dt") methods.push_back(DeformationTransferMethod(false));
     if (name == "dt-anchor") methods.push_back(DeformationTransferMethod(true));
     if (name == "prior") {
-      methods.push_back(MakeModelMethod(
-          name, flags.model, flags.device,
-          EngineOptions::Output::kIdentityPriorOnly, flags.map_template,
-          flags.correction_smoothing_mm));
+      methods.push_back(
+          MakeModelMethod(name, flags.model, flags.device,
+                          EngineOptions::Output::kIdentityPriorOnly,
+                          flags.map_template, flags.correction_smoothing_mm));
     }
     if (name == "network") {
       methods.push_back(MakeModelMethod(name, flags.network_model, flags.device,
@@ -152,10 +152,9 @@ absl::StatusOr<std::vector<Method>> SelectMethods(const MethodFlags& flags) {
                                         flags.correction_smoothing_mm));
     }
     if (name == "nfdt") {
-      methods.push_back(MakeModelMethod(name, flags.model, flags.device,
-                                        EngineOptions::Output::kModel,
-                                        flags.map_template,
-                                        flags.correction_smoothing_mm));
+      methods.push_back(MakeModelMethod(
+          name, flags.model, flags.device, EngineOptions::Output::kModel,
+          flags.map_template, flags.correction_smoothing_mm));
     }
   }
   return methods;
