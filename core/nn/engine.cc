@@ -320,9 +320,10 @@ class TorchEngine : public Engine {
       NFDT_ASSIGN_OR_RETURN(frame_at_tokens,
                             target.at_tokens.InterpolatePositions(frame));
     }
+    // The template's displacement at the tokens, mm: delta transfer's.
+    const Positions delta = frame_at_tokens - target.template_at_tokens;
     if (options_.output == EngineOptions::Output::kDeltaTransfer) {
-      const Positions d = (frame_at_tokens - target.template_at_tokens) /
-                          model_.config.displacement_scale_mm;
+      const Positions d = delta / model_.config.displacement_scale_mm;
       torch::Tensor result;
       NFDT_RETURN_IF_ERROR(nn::CatchTorch("transfer", [&] {
         result = torch::from_blob(const_cast<double*>(d.data()), {1, nt, 3},
@@ -335,8 +336,7 @@ class TorchEngine : public Engine {
         model_.config, target.template_at_tokens, frame_at_tokens);
     PositionsF prior;  // #tokens by 3, normalised; empty without a prior
     if (model_.config.identity_prior > 0) {
-      prior = nn::PriorDisplacement(frame_at_tokens - target.template_at_tokens,
-                                    target.prior_maps) /
+      prior = nn::PriorDisplacement(delta, target.prior_maps) /
               static_cast<float>(model_.config.displacement_scale_mm);
     }
     torch::Tensor result;
@@ -357,7 +357,7 @@ class TorchEngine : public Engine {
       result = net_->Decode(x, target.code, p);
     }));
     if (delta_out != nullptr && !target.correction_smoother.empty())
-      *delta_out = frame_at_tokens - target.template_at_tokens;
+      *delta_out = delta;
     return result;
   }
 
