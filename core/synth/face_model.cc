@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "Eigen/Geometry"
+#include "absl/strings/str_cat.h"
 #include "core/synth/random.h"
 
 namespace nfdt::synth {
@@ -13,6 +14,9 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kThetaMax = 78.0 * kPi / 180.0;  // u = 0, 1: near the ears
 // Constant seed of the trait -> response map: the same physics in every world.
 constexpr uint64_t kResponseMapSeed = 0x5EEDF00Dull;
+// The same for the units only the ARKit rig has, so that adding them left the
+// core units' responses as they were, bit for bit.
+constexpr uint64_t kArkitResponseMapSeed = 0xA4C17F00Dull;
 
 double Clamp(double x, double lo, double hi) {
   return std::min(hi, std::max(lo, x));
@@ -79,14 +83,23 @@ const std::array<TraitRange, kNumTraits> kRanges = {{
     {"forehead_height", 48, 76},
 }};
 
+// Every unit the face model has: the core rig's 26 (the order of a core
+// activation vector), then those only the ARKit rig has.
 const std::vector<std::string> kUnits = {
-    "jawOpen",        "mouthSmile_L",  "mouthSmile_R",  "mouthFrown_L",
-    "mouthFrown_R",   "mouthPucker",   "mouthFunnel",   "mouthStretch_L",
-    "mouthStretch_R", "mouthPress",    "mouthUpperUp",  "mouthLowerDown",
-    "cheekPuff",      "cheekSquint_L", "cheekSquint_R", "noseSneer_L",
-    "noseSneer_R",    "browInnerUp",   "browOuterUp_L", "browOuterUp_R",
-    "browDown_L",     "browDown_R",    "eyeBlink_L",    "eyeBlink_R",
-    "eyeWide_L",      "eyeWide_R"};
+    "jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R",
+    "mouthPucker", "mouthFunnel", "mouthStretch_L", "mouthStretch_R",
+    "mouthPress", "mouthUpperUp", "mouthLowerDown", "cheekPuff",
+    "cheekSquint_L", "cheekSquint_R", "noseSneer_L", "noseSneer_R",
+    "browInnerUp", "browOuterUp_L", "browOuterUp_R", "browDown_L", "browDown_R",
+    "eyeBlink_L", "eyeBlink_R", "eyeWide_L", "eyeWide_R",
+    // ARKit only.
+    "eyeLookUp_L", "eyeLookUp_R", "eyeLookDown_L", "eyeLookDown_R",
+    "eyeLookIn_L", "eyeLookIn_R", "eyeLookOut_L", "eyeLookOut_R", "eyeSquint_L",
+    "eyeSquint_R", "jawForward", "jawLeft", "jawRight", "mouthClose",
+    "mouthLeft", "mouthRight", "mouthDimple_L", "mouthDimple_R",
+    "mouthRollLower", "mouthRollUpper", "mouthShrugLower", "mouthShrugUpper",
+    "mouthPress_L", "mouthPress_R", "mouthUpperUp_L", "mouthUpperUp_R",
+    "mouthLowerDown_L", "mouthLowerDown_R"};
 enum Unit {
   kJawOpen,
   kSmileL,
@@ -114,8 +127,56 @@ enum Unit {
   kBlinkR,
   kWideL,
   kWideR,
+  kNumCoreUnits,
+  kLookUpL = kNumCoreUnits,
+  kLookUpR,
+  kLookDownL,
+  kLookDownR,
+  kLookInL,
+  kLookInR,
+  kLookOutL,
+  kLookOutR,
+  kEyeSquintL,
+  kEyeSquintR,
+  kJawForward,
+  kJawLeft,
+  kJawRight,
+  kMouthClose,
+  kMouthLeft,
+  kMouthRight,
+  kDimpleL,
+  kDimpleR,
+  kRollLower,
+  kRollUpper,
+  kShrugLower,
+  kShrugUpper,
+  kPressL,
+  kPressR,
+  kUpperUpL,
+  kUpperUpR,
+  kLowerDownL,
+  kLowerDownR,
   kNumUnits
 };
+
+// A set's units as indices of kUnits, in the order of its activations: the
+// core rig's 26, or ARKit's 52 names but tongueOut (no tongue part), with
+// mouthPress, mouthUpperUp and mouthLowerDown split into _L and _R.
+const std::vector<int>& SetUnits(UnitSet set) {
+  static const std::vector<int> core = [] {
+    std::vector<int> u;
+    for (int k = 0; k < kNumCoreUnits; ++k) u.push_back(k);
+    return u;
+  }();
+  static const std::vector<int> arkit = [] {
+    std::vector<int> u;
+    for (int k = 0; k < kNumUnits; ++k) {
+      if (k != kPress && k != kUpperUp && k != kLowerDown) u.push_back(k);
+    }
+    return u;
+  }();
+  return set == UnitSet::kArkit ? arkit : core;
+}
 
 // ---------------------------------------------------------- neutral surface
 
@@ -338,33 +399,87 @@ struct MapWeights {
   Eigen::MatrixXd w1, w2;
   Eigen::VectorXd b1;
 };
-const MapWeights& Weights(int outputs) {
-  static const MapWeights w = [outputs] {
-    MapWeights m;
-    Rng rng(kResponseMapSeed);
-    m.w1.resize(MapWeights::kHidden, kNumTraits);
-    m.b1.resize(MapWeights::kHidden);
-    m.w2.resize(outputs, MapWeights::kHidden);
-    for (int i = 0; i < m.w1.size(); ++i)
-      m.w1(i) = rng.Normal() * 1.6 / std::sqrt(kNumTraits * 1.0);
-    for (int i = 0; i < m.b1.size(); ++i) m.b1(i) = rng.Normal() * 0.3;
-    for (int i = 0; i < m.w2.size(); ++i)
-      m.w2(i) = rng.Normal() / std::sqrt(MapWeights::kHidden * 1.0);
-    return m;
-  }();
+MapWeights MakeWeights(uint64_t seed, int outputs) {
+  MapWeights m;
+  Rng rng(seed);
+  m.w1.resize(MapWeights::kHidden, kNumTraits);
+  m.b1.resize(MapWeights::kHidden);
+  m.w2.resize(outputs, MapWeights::kHidden);
+  for (int i = 0; i < m.w1.size(); ++i)
+    m.w1(i) = rng.Normal() * 1.6 / std::sqrt(kNumTraits * 1.0);
+  for (int i = 0; i < m.b1.size(); ++i) m.b1(i) = rng.Normal() * 0.3;
+  for (int i = 0; i < m.w2.size(); ++i)
+    m.w2(i) = rng.Normal() / std::sqrt(MapWeights::kHidden * 1.0);
+  return m;
+}
+// The core units' map: 4 outputs per unit and 11 for the jaw, cheeks, lips,
+// wrinkles and correctives.
+const MapWeights& CoreWeights() {
+  static const MapWeights w =
+      MakeWeights(kResponseMapSeed, 4 * kNumCoreUnits + 11);
+  return w;
+}
+// The ARKit-only units' map: 4 outputs per unit.
+const MapWeights& ArkitWeights() {
+  static const MapWeights w =
+      MakeWeights(kArkitResponseMapSeed, 4 * (kNumUnits - kNumCoreUnits));
   return w;
 }
 
 }  // namespace
 
 const std::array<TraitRange, kNumTraits>& TraitRanges() { return kRanges; }
-const std::vector<std::string>& ActionUnitNames() { return kUnits; }
-int NumActionUnits() { return kNumUnits; }
-int FindActionUnit(const std::string& name) {
-  for (int i = 0; i < kNumUnits; ++i) {
-    if (kUnits[i] == name) return i;
+const std::vector<std::string>& ActionUnitNames(UnitSet set) {
+  static const std::vector<std::string> core(kUnits.begin(),
+                                             kUnits.begin() + kNumCoreUnits);
+  static const std::vector<std::string> arkit = [] {
+    std::vector<std::string> names;
+    for (int k : SetUnits(UnitSet::kArkit)) names.push_back(kUnits[k]);
+    return names;
+  }();
+  return set == UnitSet::kArkit ? arkit : core;
+}
+int NumActionUnits(UnitSet set) {
+  return static_cast<int>(SetUnits(set).size());
+}
+int FindActionUnit(const std::string& name, UnitSet set) {
+  const std::vector<std::string>& names = ActionUnitNames(set);
+  for (int i = 0; i < static_cast<int>(names.size()); ++i) {
+    if (names[i] == name) return i;
   }
   return -1;
+}
+
+absl::StatusOr<UnitSet> ParseUnitSet(const std::string& name) {
+  if (name == "core") return UnitSet::kCore;
+  if (name == "arkit") return UnitSet::kArkit;
+  return absl::InvalidArgumentError(
+      absl::StrCat("--units: \"", name, "\" is not core or arkit"));
+}
+const char* UnitSetName(UnitSet set) {
+  return set == UnitSet::kArkit ? "arkit" : "core";
+}
+
+EyeGaze GazeOf(const Activations& activations, UnitSet set) {
+  EyeGaze g;
+  if (set != UnitSet::kArkit) return g;
+  const std::vector<int>& units = SetUnits(set);
+  std::vector<double> a(kNumUnits, 0.0);
+  for (int k = 0; k < static_cast<int>(units.size()) && k < activations.size();
+       ++k) {
+    a[units[k]] = Clamp(activations(k), 0, 1);
+  }
+  for (int e = 0; e < 2; ++e) {
+    const int up = e == 0 ? kLookUpL : kLookUpR;
+    const int down = e == 0 ? kLookDownL : kLookDownR;
+    const int in = e == 0 ? kLookInL : kLookInR;
+    const int out = e == 0 ? kLookOutL : kLookOutR;
+    g.up_deg[e] = EyeGaze::kUpDeg * a[up] - EyeGaze::kDownDeg * a[down];
+    // The left eye (x > 0) looks out toward +x, the right eye in.
+    const double outward = EyeGaze::kSideDeg * (a[out] - a[in]);
+    g.left_deg[e] = e == 0 ? outward : -outward;
+  }
+  return g;
 }
 
 bool OnCut(double u, double v) {
@@ -441,9 +556,8 @@ Identity CreatureIdentity(uint64_t seed) {
 
 ResponseParams ResponseFromTraits(
     const std::array<double, kNumTraits>& traits) {
-  const int n = kNumUnits;
-  const int outputs = 4 * n + 11;
-  const MapWeights& m = Weights(outputs);
+  const int n = kNumCoreUnits;
+  const MapWeights& m = CoreWeights();
   Eigen::VectorXd z(kNumTraits);
   for (int k = 0; k < kNumTraits; ++k) {
     z(k) = (traits[k] - 0.5 * (kRanges[k].min + kRanges[k].max)) /
@@ -453,21 +567,28 @@ ResponseParams ResponseFromTraits(
   for (int k = 0; k < kNumTraits; ++k) z(k) = 2.0 * std::tanh(0.5 * z(k));
   const Eigen::VectorXd h = (m.w1 * z + m.b1).array().tanh().matrix();
   const Eigen::VectorXd o = m.w2 * h;
+  const MapWeights& ma = ArkitWeights();
+  const Eigen::VectorXd oa =
+      ma.w2 * (ma.w1 * z + ma.b1).array().tanh().matrix();
   const auto& t = traits;
   ResponseParams r;
-  r.gain.resize(n);
-  r.gamma.resize(n);
-  r.extent.resize(n);
-  r.twist_deg.resize(n);
+  r.gain.resize(kNumUnits);
+  r.gamma.resize(kNumUnits);
+  r.extent.resize(kNumUnits);
+  r.twist_deg.resize(kNumUnits);
   // Ranges: what a template blend could imitate (a stronger or weaker unit,
   // its curve, its opening angle) varies modestly; what it cannot (the
   // direction of motion, the jaw's glide, the extent of a mask) varies more.
-  for (int k = 0; k < n; ++k) {
-    r.gain[k] = std::exp(0.15 * std::tanh(1.4 * o(k))) *
+  const int na = kNumUnits - kNumCoreUnits;
+  for (int k = 0; k < kNumUnits; ++k) {
+    const bool core = k < n;
+    const Eigen::VectorXd& out = core ? o : oa;
+    const int j = core ? k : k - n, stride = core ? n : na;
+    r.gain[k] = std::exp(0.15 * std::tanh(1.4 * out(j))) *
                 std::pow(Clamp(t[kFaceWidth] / 140, 0.85, 1.15), 0.25);
-    r.gamma[k] = std::exp(0.15 * std::tanh(1.2 * o(n + k)));
-    r.extent[k] = std::exp(0.75 * std::tanh(1.2 * o(2 * n + k)));
-    r.twist_deg[k] = 63 * std::tanh(1.5 * o(3 * n + k));
+    r.gamma[k] = std::exp(0.15 * std::tanh(1.2 * out(stride + j)));
+    r.extent[k] = std::exp(0.75 * std::tanh(1.2 * out(2 * stride + j)));
+    r.twist_deg[k] = 63 * std::tanh(1.5 * out(3 * stride + j));
   }
   const double* e = o.data() + 4 * n;
   // The hinge sits in front of the ear, below the eye line; it moves with
@@ -512,7 +633,7 @@ ResponseParams ResponseOf(const Identity& identity) {
   if (s == 0) return r;
   // Idiosyncrasy: small seeded perturbations the neutral does not reveal.
   Rng rng = Rng::Stream(identity.idiosyncrasy_seed, 5);
-  for (int k = 0; k < kNumUnits; ++k) {
+  for (int k = 0; k < kNumCoreUnits; ++k) {
     r.gain[k] *= std::exp(s * 0.045 * rng.Normal());
     r.gamma[k] *= std::exp(s * 0.035 * rng.Normal());
     r.extent[k] *= std::exp(s * 0.02 * rng.Normal());
@@ -526,6 +647,15 @@ ResponseParams ResponseOf(const Identity& identity) {
   r.cheek_bulge_mm *= std::exp(s * 0.05 * rng.Normal());
   r.lip_roll_mm *= std::exp(s * 0.05 * rng.Normal());
   for (double& c : r.corrective) c *= std::exp(s * 0.05 * rng.Normal());
+  // The ARKit-only units from a stream of their own (the core draws above
+  // are as they were before these units existed).
+  Rng arkit = Rng::Stream(identity.idiosyncrasy_seed, 6);
+  for (int k = kNumCoreUnits; k < kNumUnits; ++k) {
+    r.gain[k] *= std::exp(s * 0.045 * arkit.Normal());
+    r.gamma[k] *= std::exp(s * 0.035 * arkit.Normal());
+    r.extent[k] *= std::exp(s * 0.02 * arkit.Normal());
+    r.twist_deg[k] += s * 2.0 * arkit.Normal();
+  }
   return r;
 }
 
@@ -549,19 +679,28 @@ enum Curve {
 // combinations people make, are unchanged; piling antagonists up (smile +
 // frown + stretch + pucker at full) no longer folds the lips. The same for
 // every identity: it is mechanics, not style.
+// The ARKit set's units count the same way: a dimple as a corner unit of its
+// side, the halves of press, upper lip up and lower lip down as half units of
+// their side, mouthLeft / Right (which carry both corners) as shared units,
+// roll and shrug as shared half units. A core activation vector has them at
+// 0, so its load is what it was before they existed.
 void LimitMouthLoad(std::vector<double>& a) {
   constexpr double kFree = 1.5, kCap = 2.2;
-  const int shared_full[] = {kPucker, kFunnel};
-  const int shared_half[] = {kPress, kUpperUp, kLowerDown};
+  const int shared_full[] = {kPucker, kFunnel, kMouthLeft, kMouthRight};
+  const int shared_half[] = {kPress,     kUpperUp,    kLowerDown, kRollLower,
+                             kRollUpper, kShrugLower, kShrugUpper};
   double shared = 0;
   for (int k : shared_full) shared += a[k];
   for (int k : shared_half) shared += 0.5 * a[k];
   double scale[2];
-  const int side_units[2][3] = {{kSmileL, kFrownL, kStretchL},
-                                {kSmileR, kFrownR, kStretchR}};
+  const int side_units[2][4] = {{kSmileL, kFrownL, kStretchL, kDimpleL},
+                                {kSmileR, kFrownR, kStretchR, kDimpleR}};
+  const int side_half[2][3] = {{kPressL, kUpperUpL, kLowerDownL},
+                               {kPressR, kUpperUpR, kLowerDownR}};
   for (int side = 0; side < 2; ++side) {
     double load = shared;
     for (int k : side_units[side]) load += a[k];
+    for (int k : side_half[side]) load += 0.5 * a[k];
     scale[side] = 1;
     if (load > kFree) {
       const double limited =
@@ -569,6 +708,7 @@ void LimitMouthLoad(std::vector<double>& a) {
       scale[side] = limited / load;
     }
     for (int k : side_units[side]) a[k] *= scale[side];
+    for (int k : side_half[side]) a[k] *= scale[side];
   }
   const double both = std::min(scale[0], scale[1]);
   for (int k : shared_full) a[k] *= both;
@@ -578,12 +718,12 @@ void LimitMouthLoad(std::vector<double>& a) {
 }  // namespace
 
 FaceModel::FaceModel(const Identity& identity,
-                     const std::vector<SurfaceSample>& samples)
-    : FaceModel(identity, ResponseOf(identity), samples) {}
+                     const std::vector<SurfaceSample>& samples, UnitSet set)
+    : FaceModel(identity, ResponseOf(identity), samples, set) {}
 
 FaceModel::FaceModel(const Identity& identity, const ResponseParams& response,
-                     const std::vector<SurfaceSample>& samples)
-    : identity_(identity), response_(response) {
+                     const std::vector<SurfaceSample>& samples, UnitSet set)
+    : identity_(identity), response_(response), set_(set) {
   Build(samples);
 }
 
@@ -817,23 +957,33 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
                 0.5 * G(i, mouth, 22, kFunnel) * MouthFrame(i, -2 * in, 0, 4));
       }));
   // Press: lips meet (never cross: the travel is a fraction of the gap).
-  add(kPress, kPower, field([&](int i) -> Eigen::Vector3d {
-        const double f = 0.42 * std::min(rp.gain[kPress], 1.12);
-        return f * gap(i, DomainCuts::kMouthV, 0.04) +
-               rp.gain[kPress] *
-                   (lip_mask(i, kPress) * -3.0 * forward +
-                    0.4 * G(i, mouth + Eigen::Vector3d(0, -18, 0), 20, kPress) *
-                        Frame(i, 0, 2.5, 0));
-      }));
+  // Each a unit's motion for its own response: the core set's whole units
+  // and the ARKit set's halves share them.
+  auto press_motion = [&](int i, int unit) -> Eigen::Vector3d {
+    const double f = 0.42 * std::min(rp.gain[unit], 1.12);
+    return f * gap(i, DomainCuts::kMouthV, 0.04) +
+           rp.gain[unit] *
+               (lip_mask(i, unit) * -3.0 * forward +
+                0.4 * G(i, mouth + Eigen::Vector3d(0, -18, 0), 20, unit) *
+                    Frame(i, 0, 2.5, 0));
+  };
+  auto upper_up_motion = [&](int i, int unit) -> Eigen::Vector3d {
+    const double m = upper_of_cut(i, DomainCuts::kMouthV) ? 1.0 : 0.15;
+    return rp.gain[unit] * m * nose_guard(i) * G(i, mouth, 28, unit) *
+           MouthFrame(i, 0, 7.5, 1.5);
+  };
+  auto lower_down_motion = [&](int i, int unit) -> Eigen::Vector3d {
+    const double m = upper_of_cut(i, DomainCuts::kMouthV) ? 0.15 : 1.0;
+    return rp.gain[unit] * m * G(i, mouth, 28, unit) *
+           MouthFrame(i, 0, -7, 1.5);
+  };
+  add(kPress, kPower,
+      field([&](int i) -> Eigen::Vector3d { return press_motion(i, kPress); }));
   add(kUpperUp, kPower, field([&](int i) -> Eigen::Vector3d {
-        const double m = upper_of_cut(i, DomainCuts::kMouthV) ? 1.0 : 0.15;
-        return rp.gain[kUpperUp] * m * nose_guard(i) *
-               G(i, mouth, 28, kUpperUp) * MouthFrame(i, 0, 7.5, 1.5);
+        return upper_up_motion(i, kUpperUp);
       }));
   add(kLowerDown, kPower, field([&](int i) -> Eigen::Vector3d {
-        const double m = upper_of_cut(i, DomainCuts::kMouthV) ? 0.15 : 1.0;
-        return rp.gain[kLowerDown] * m * G(i, mouth, 28, kLowerDown) *
-               MouthFrame(i, 0, -7, 1.5);
+        return lower_down_motion(i, kLowerDown);
       }));
   add(kCheekPuff, kPower, field([&](int i) -> Eigen::Vector3d {
         return rp.gain[kCheekPuff] *
@@ -936,13 +1086,171 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
           return wrinkles(i, c, 22 * scale);
         }));
   }
+  if (set_ == UnitSet::kArkit) {
+    // Each half of a unit the core set has whole: the same motion with the
+    // half's own response, split by a smooth mask across the middle (5 mm).
+    auto half = [&](int i, int k) {
+      const double sg = k == 0 ? 1 : -1;
+      return 1 / (1 + std::exp(-sg * neutral_(i, 0) / 5));
+    };
+    for (int k = 0; k < 2; ++k) {
+      const int press = k == 0 ? kPressL : kPressR;
+      const int up = k == 0 ? kUpperUpL : kUpperUpR;
+      const int down = k == 0 ? kLowerDownL : kLowerDownR;
+      add(press, kPower, field([&](int i) -> Eigen::Vector3d {
+            return half(i, k) * press_motion(i, press);
+          }));
+      add(up, kPower, field([&](int i) -> Eigen::Vector3d {
+            return half(i, k) * upper_up_motion(i, up);
+          }));
+      add(down, kPower, field([&](int i) -> Eigen::Vector3d {
+            return half(i, k) * lower_down_motion(i, down);
+          }));
+    }
+    // The lids follow the eyeball: looking up lifts the upper lid and a
+    // little of the lower, looking down lowers both (the upper most, short
+    // of a blink), looking in or out carries the lids' margins sideways.
+    // The eyeballs themselves turn in ProductionHead::Pose (EyeGaze).
+    for (int k = 0; k < 2; ++k) {
+      const double sg = k == 0 ? 1 : -1;
+      const int look_up = k == 0 ? kLookUpL : kLookUpR;
+      const int look_down = k == 0 ? kLookDownL : kLookDownR;
+      const int look_in = k == 0 ? kLookInL : kLookInR;
+      const int look_out = k == 0 ? kLookOutL : kLookOutR;
+      const int squint = k == 0 ? kEyeSquintL : kEyeSquintR;
+      auto on_side = [&](int i) { return eye_side(i) == k ? 1.0 : 0.0; };
+      auto lids = [&](int i, double upper, double lower) -> Eigen::Vector3d {
+        const double f = upper_of_cut(i, DomainCuts::kEyeV) ? upper : lower;
+        return f * on_side(i) * gap(i, DomainCuts::kEyeV, 0.05);
+      };
+      // Lids and the skin round the eye, fading over the orbit.
+      auto orbit = [&](int i, int unit) {
+        const double dv = samples[i].v - DomainCuts::kEyeV;
+        return on_side(i) * std::exp(-dv * dv / (0.06 * 0.06)) *
+               G(i, eye[k], 14, unit);
+      };
+      add(look_up, kPower, field([&](int i) -> Eigen::Vector3d {
+            return (std::min(rp.gain[look_up], 1.3) * lids(i, -0.3, 0.08) +
+                    rp.gain[look_up] * orbit(i, look_up) * Frame(i, 0, 1, 0))
+                .eval();
+          }));
+      add(look_down, kPower, field([&](int i) -> Eigen::Vector3d {
+            return (std::min(rp.gain[look_down], 1.2) * lids(i, 0.75, -0.12))
+                .eval();
+          }));
+      add(look_in, kPower, field([&](int i) -> Eigen::Vector3d {
+            return (rp.gain[look_in] * orbit(i, look_in) *
+                    Eigen::Vector3d(-2.4 * sg, 0, 0))
+                .eval();
+          }));
+      add(look_out, kPower, field([&](int i) -> Eigen::Vector3d {
+            return (rp.gain[look_out] * orbit(i, look_out) *
+                    Eigen::Vector3d(2.2 * sg, 0, 0))
+                .eval();
+          }));
+      // The lower lid rises and the skin under it bunches up and in.
+      add(squint, kPower, field([&](int i) -> Eigen::Vector3d {
+            return (std::min(rp.gain[squint], 1.3) * lids(i, 0.06, 0.3) +
+                    rp.gain[squint] * G(i, infraorbital[k], 14, squint) *
+                        Smoothstep(0, 0.06, DomainCuts::kEyeV - samples[i].v) *
+                        Frame(i, -1.5 * sg, 3, 0.5))
+                .eval();
+          }));
+    }
+    // The jaw's other motions carry what moves with it (the jaw weight).
+    add(kJawForward, kPower, field([&](int i) -> Eigen::Vector3d {
+          return rp.gain[kJawForward] * jaw_weight_(i) *
+                 Eigen::Vector3d(0, -1, 10);
+        }));
+    add(kJawLeft, kPower, field([&](int i) -> Eigen::Vector3d {
+          return rp.gain[kJawLeft] * jaw_weight_(i) *
+                 Eigen::Vector3d(8.5, 0, 0);
+        }));
+    add(kJawRight, kPower, field([&](int i) -> Eigen::Vector3d {
+          return rp.gain[kJawRight] * jaw_weight_(i) *
+                 Eigen::Vector3d(-8.5, 0, 0);
+        }));
+    // mouthClose turns back the jaw's opening of the lower lip (Evaluate).
+    close_weight_.resize(nv);
+    for (int i = 0; i < nv; ++i) {
+      const double x = neutral_(i, 0);
+      const double below = Clamp(sh.y_sto - yc[i], 0, 1e9);
+      // Smooth everywhere: the jaw's motion it scales is already the lower
+      // side's only (so no nose guard: that would reach the lower lip of a
+      // face whose mouth sits close under the nose).
+      close_weight_(i) =
+          Clamp(rp.gain[kMouthClose], 0, 1) * Gauss(x * x, 1.1 * mw) *
+          Gauss(below * below, 24 * scale * std::sqrt(rp.extent[kMouthClose]));
+    }
+    // The mouth goes sideways; the corner it goes away from comes forward.
+    for (int k = 0; k < 2; ++k) {
+      const int unit = k == 0 ? kMouthLeft : kMouthRight;
+      const double sg = k == 0 ? 1 : -1;
+      add(unit, kPower, field([&](int i) -> Eigen::Vector3d {
+            const double x = neutral_(i, 0);
+            const double m = 0.35 * lip_mask(i, unit) + G(i, mouth, 28, unit);
+            return rp.gain[unit] * m *
+                   Eigen::Vector3d(13 * sg, 0, 4 * Clamp(-sg * x / mw, 0, 1.3));
+          }));
+    }
+    for (int k = 0; k < 2; ++k) {
+      const double sg = k == 0 ? 1 : -1;
+      const int unit = k == 0 ? kDimpleL : kDimpleR;
+      add(unit, kPower, field([&](int i) -> Eigen::Vector3d {
+            return rp.gain[unit] * G(i, corner[k], 14, unit) *
+                   Frame(i, 1.5 * sg, 5, -6);
+          }));
+    }
+    // The lips roll in over the teeth (the vermilion back, a little away
+    // from the other lip so they never cross); the shrugs push the chin and
+    // the lower lip (the upper with it, so they never cross) or the upper
+    // lip up.
+    auto vermilion = [&](int i, int unit, bool upper) {
+      const double x = neutral_(i, 0);
+      const double dy = yc[i] - sh.y_sto;
+      // The other lip barely moves between the corners; beyond them, where
+      // the two are one surface, both sides move alike.
+      const bool own = upper_of_cut(i, DomainCuts::kMouthV) == upper;
+      const double open = 1 - Smoothstep(0.6 * mw, 0.95 * mw, std::abs(x));
+      // Under the nose the upper lip's motion fades (nose_guard); the lower
+      // lip is never there.
+      return (0.55 + (own ? 0.45 : -0.45) * open) *
+             (upper ? nose_guard(i) : 1.0) *
+             Gauss(dy * dy, 8 * scale * std::sqrt(rp.extent[unit])) *
+             std::exp(-std::pow(x * x / (mw * mw), 2));
+    };
+    add(kRollLower, kPower, field([&](int i) -> Eigen::Vector3d {
+          return rp.gain[kRollLower] * vermilion(i, kRollLower, false) *
+                 Eigen::Vector3d(0, -0.5, -9.5);
+        }));
+    add(kRollUpper, kPower, field([&](int i) -> Eigen::Vector3d {
+          return rp.gain[kRollUpper] * vermilion(i, kRollUpper, true) *
+                 Eigen::Vector3d(0, 0.5, -8.5);
+        }));
+    add(kShrugLower, kPower, field([&](int i) -> Eigen::Vector3d {
+          return rp.gain[kShrugLower] *
+                 G(i, mouth + Eigen::Vector3d(0, -24, 0), 20, kShrugLower) *
+                 Eigen::Vector3d(0, 11, 2.5);
+        }));
+    add(kShrugUpper, kPower, field([&](int i) -> Eigen::Vector3d {
+          return rp.gain[kShrugUpper] * vermilion(i, kShrugUpper, true) *
+                 Eigen::Vector3d(0, 5, 1);
+        }));
+  }
   // Identity-specific direction: the in-surface part of each unit's motion
   // turns about the head-form normal by the unit's twist (not for the lids,
-  // whose travel is fixed by the gap, nor the wrinkles).
+  // whose travel is fixed by the gap, nor the wrinkles; nor for the jaw's
+  // and the mouth's sideways and forward motions, whose direction is the
+  // joint's).
   for (Field& f : fields_) {
     if (f.unit == kBlinkL || f.unit == kBlinkR || f.unit == kWideL ||
         f.unit == kWideR || f.unit == kSquintL || f.unit == kSquintR ||
         f.unit == kPress || f.curve == kLate) {
+      continue;
+    }
+    if (f.unit >= kLookUpL && f.unit <= kJawRight) continue;
+    if (f.unit == kMouthLeft || f.unit == kMouthRight || f.unit == kPressL ||
+        f.unit == kPressR) {
       continue;
     }
     const double th = rp.twist_deg[f.unit] * kPi / 180;
@@ -961,10 +1269,15 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
 Positions FaceModel::Evaluate(const Activations& activations) const {
   const int n = kNumUnits;
   std::vector<double> a(n, 0.0), r(n, 0.0);
-  for (int k = 0; k < n && k < activations.size(); ++k)
-    a[k] = Clamp(activations(k), 0, 1);
+  const std::vector<int>& units = SetUnits(set_);
+  for (int k = 0; k < static_cast<int>(units.size()) && k < activations.size();
+       ++k) {
+    a[units[k]] = Clamp(activations(k), 0, 1);
+  }
   LimitMouthLoad(a);
-  for (int k = 0; k < n; ++k) r[k] = std::pow(a[k], response_.gamma[k]);
+  for (int k = 0; k < n; ++k) {
+    r[k] = a[k] == 0 ? 0 : std::pow(a[k], response_.gamma[k]);
+  }
   Positions p = neutral_;
   for (const Field& f : fields_) {
     const double rk = r[f.unit];
@@ -989,25 +1302,41 @@ Positions FaceModel::Evaluate(const Activations& activations) const {
         break;
       }
     }
-    if (c != 0) p += c * f.displacement;
+    if (c == 0) continue;
+    if (f.unit == kJawOpen && close_weight_.size() == p.rows() &&
+        r[kMouthClose] != 0) {
+      // mouthClose takes back the chin's drag with the opening it takes back.
+      const Eigen::ArrayXd keep = 1 - r[kMouthClose] * close_weight_.array();
+      p += c * (f.displacement.array().colwise() * keep).matrix();
+    } else {
+      p += c * f.displacement;
+    }
   }
   // jawOpen: rotation about the hinge (axis x), weighted by the jaw mask,
   // then the glide forward and down along the eminence, late in the opening.
+  // mouthClose turns the lower lip back by its share (close_weight_) of the
+  // full opening's angle and glide: over an open jaw the lips meet, alone
+  // the lower lip goes up through the upper, as ARKit's shape does.
   const double angle = response_.jaw_angle_deg * kPi / 180 * r[kJawOpen];
-  if (angle != 0) {
+  const double close = close_weight_.size() == p.rows() ? r[kMouthClose] : 0;
+  if (angle != 0 || close != 0) {
     const Eigen::RowVector3d hinge = response_.jaw_hinge.transpose();
     const double glide = response_.jaw_glide_mm * std::pow(r[kJawOpen], 1.5);
     const double slope = response_.jaw_glide_deg * kPi / 180;
     const double glide_y = -glide * std::sin(slope);
     const double glide_z = glide * std::cos(slope);
+    const double full = response_.jaw_angle_deg * kPi / 180;
+    const double full_y = -response_.jaw_glide_mm * std::sin(slope);
+    const double full_z = response_.jaw_glide_mm * std::cos(slope);
     for (int i = 0; i < p.rows(); ++i) {
       const double w = jaw_weight_(i);
       if (w <= 0) continue;
-      const double phi = w * angle;
+      const double back = close != 0 ? close * close_weight_(i) : 0;
+      const double phi = w * (angle - back * full);
       const double c = std::cos(phi), s = std::sin(phi);
       const double dy = p(i, 1) - hinge(1), dz = p(i, 2) - hinge(2);
-      p(i, 1) = hinge(1) + dy * c - dz * s + w * glide_y;
-      p(i, 2) = hinge(2) + dy * s + dz * c + w * glide_z;
+      p(i, 1) = hinge(1) + dy * c - dz * s + w * (glide_y - back * full_y);
+      p(i, 2) = hinge(2) + dy * s + dz * c + w * (glide_z - back * full_z);
     }
   }
   return p;

@@ -45,6 +45,7 @@
 #include <vector>
 
 #include "Eigen/Core"
+#include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
 
 namespace nfdt::synth {
@@ -111,21 +112,50 @@ Identity CreatureIdentity(uint64_t seed);
 
 // -------------------------------------------------------------- expressions
 
-// ARKit-style action unit names, in the order of an activation vector.
-const std::vector<std::string>& ActionUnitNames();
-int NumActionUnits();
-// Index of a named unit, or -1.
-int FindActionUnit(const std::string& name);
+// The named action units a world's rig has.
+//  - kCore: 26 units (the default world's rig and the default model's).
+//  - kArkit: ARKit's 52 names but tongueOut (the face has no tongue part):
+//    the core 26 with mouthPress, mouthUpperUp and mouthLowerDown split into
+//    _L and _R, then the eye looks (which turn the eyeballs of whole heads,
+//    EyeGaze, and carry the lids), eyeSquint, jawForward / Left / Right,
+//    mouthClose (what closes the lips over an open jaw: alone it lifts the
+//    lower lip through the upper, as ARKit's and the ICT kit's shape does),
+//    mouthLeft / Right, mouthDimple, mouthRoll and mouthShrug; 51 in all.
+//    The core units respond exactly as in a core world.
+enum class UnitSet { kCore, kArkit };
+// INVALID_ARGUMENT naming --units for anything but "core" or "arkit".
+absl::StatusOr<UnitSet> ParseUnitSet(const std::string& name);
+const char* UnitSetName(UnitSet set);
 
-// #AU activations in [0, 1], ordered as ActionUnitNames().
+// ARKit-style action unit names, in the order of an activation vector.
+const std::vector<std::string>& ActionUnitNames(UnitSet set = UnitSet::kCore);
+int NumActionUnits(UnitSet set = UnitSet::kCore);
+// Index of a named unit in `set`, or -1.
+int FindActionUnit(const std::string& name, UnitSet set = UnitSet::kCore);
+
+// #AU activations in [0, 1], ordered as ActionUnitNames(set).
 using Activations = Eigen::VectorXd;
 
+// Each eyeball's turn for one activation vector, degrees; [0] the left eye
+// (x > 0), [1] the right. up: the front of the eye toward +y; left: toward
+// +x. Zero for the core set (it has no eye looks).
+struct EyeGaze {
+  static constexpr double kUpDeg = 25;    // eyeLookUp at 1
+  static constexpr double kDownDeg = 30;  // eyeLookDown at 1
+  static constexpr double kSideDeg = 32;  // eyeLookIn / eyeLookOut at 1
+  double up_deg[2] = {0, 0};
+  double left_deg[2] = {0, 0};
+};
+EyeGaze GazeOf(const Activations& activations, UnitSet set);
+
 // Per-identity response of the face to the action units.
+// The per-unit vectors have one entry per unit of the face model: the core
+// set's 26 first, then the ARKit set's others, in face_model.cc's order.
 struct ResponseParams {
-  std::vector<double> gain;       // #AU multiplicative gain, about 0.8-1.2
-  std::vector<double> gamma;      // #AU response exponent: r(a) = a^gamma
-  std::vector<double> extent;     // #AU mask size factor, about 0.5-2.0
-  std::vector<double> twist_deg;  // #AU turn of the in-surface motion, +-63
+  std::vector<double> gain;       // multiplicative gain, about 0.8-1.2
+  std::vector<double> gamma;      // response exponent: r(a) = a^gamma
+  std::vector<double> extent;     // mask size factor, about 0.5-2.0
+  std::vector<double> twist_deg;  // turn of the in-surface motion, +-63
   double jaw_angle_deg = 20;      // jawOpen rotation at a = 1 (about 20-27)
   Eigen::Vector3d jaw_hinge = Eigen::Vector3d::Zero();  // mm, axis along x
   double cheek_bulge_mm = 2;       // smile cheek bulge (grows with fullness)
@@ -177,17 +207,21 @@ bool OnCut(double u, double v);
 // expression costs a few passes over the vertices. Thread-safe to Evaluate.
 class FaceModel {
  public:
-  FaceModel(const Identity& identity,
-            const std::vector<SurfaceSample>& samples);
+  // `set`: the units Evaluate's activations name.
+  FaceModel(const Identity& identity, const std::vector<SurfaceSample>& samples,
+            UnitSet set = UnitSet::kCore);
   FaceModel(const Identity& identity, const ResponseParams& response,
-            const std::vector<SurfaceSample>& samples);
+            const std::vector<SurfaceSample>& samples,
+            UnitSet set = UnitSet::kCore);
 
   // #V by 3 neutral positions, millimetres.
   const Positions& neutral() const { return neutral_; }
   const ResponseParams& response() const { return response_; }
   int num_vertices() const { return static_cast<int>(neutral_.rows()); }
 
-  // #V by 3 positions for `activations` (#AU, each clamped to [0, 1]).
+  UnitSet unit_set() const { return set_; }
+  // #V by 3 positions for `activations` (#AU of unit_set(), each clamped to
+  // [0, 1]; missing trailing entries count as 0).
   Positions Evaluate(const Activations& activations) const;
 
  private:
@@ -200,9 +234,13 @@ class FaceModel {
 
   Identity identity_;
   ResponseParams response_;
+  UnitSet set_;
   Positions neutral_;
   std::vector<Field> fields_;
   Eigen::VectorXd jaw_weight_;  // #V in [0, 1]
+  // #V in [0, 1]: how much of the jaw's motion mouthClose takes back (the
+  // lower lip; empty for the core set).
+  Eigen::VectorXd close_weight_;
 };
 
 }  // namespace nfdt::synth

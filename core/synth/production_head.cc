@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "Eigen/Eigenvalues"
+#include "Eigen/Geometry"
 #include "absl/strings/str_cat.h"
 #include "core/base/status_macros.h"
 #include "core/synth/face_model.h"
@@ -168,8 +169,12 @@ absl::Status ProductionHead::Place(const Tessellation& tess,
     Eigen::RowVector3d normal = solver.eigenvectors().col(0).transpose();
     if (normal[2] < 0) normal = -normal;
     const double radius = 12 * size;
-    AppendEllipsoid(centre - (radius + 1.5) * normal,
+    Eyeball& ball = eyeballs_[eye];
+    ball.first = neutral_.num_vertices();
+    ball.centre = (centre - (radius + 1.5) * normal).transpose();
+    AppendEllipsoid(ball.centre.transpose(),
                     Eigen::RowVector3d::Constant(radius), 12, 16, &neutral_);
+    ball.count = neutral_.num_vertices() - ball.first;
   }
 
   // Teeth: an upper and a lower row along an arch behind the lips.
@@ -258,7 +263,8 @@ absl::Status ProductionHead::Place(const Tessellation& tess,
   return absl::OkStatus();
 }
 
-absl::StatusOr<Positions> ProductionHead::Pose(const Positions& face) const {
+absl::StatusOr<Positions> ProductionHead::Pose(const Positions& face,
+                                               const EyeGaze& gaze) const {
   if (face.rows() != face_vertices_ || face.cols() != 3) {
     return absl::InvalidArgumentError(
         absl::StrCat("production head: a face frame of ", face.rows(),
@@ -273,7 +279,24 @@ absl::StatusOr<Positions> ProductionHead::Pose(const Positions& face) const {
     if (f.b >= 0) d += f.wb * motion.row(f.b);
     motion.row(f.vertex) = d;
   }
-  return Positions(rest + motion);
+  Positions posed = rest + motion;
+  constexpr double kDeg = 3.14159265358979323846 / 180;
+  for (int eye = 0; eye < 2; ++eye) {
+    const Eyeball& ball = eyeballs_[eye];
+    if (ball.count == 0 || (gaze.up_deg[eye] == 0 && gaze.left_deg[eye] == 0))
+      continue;
+    // Up turns the front (+z) toward +y, left toward +x.
+    const Eigen::Matrix3d turn =
+        (Eigen::AngleAxisd(gaze.left_deg[eye] * kDeg,
+                           Eigen::Vector3d::UnitY()) *
+         Eigen::AngleAxisd(-gaze.up_deg[eye] * kDeg, Eigen::Vector3d::UnitX()))
+            .toRotationMatrix();
+    for (int v = ball.first; v < ball.first + ball.count; ++v) {
+      const Eigen::Vector3d x = rest.row(v).transpose() - ball.centre;
+      posed.row(v) = (ball.centre + turn * x).transpose();
+    }
+  }
+  return posed;
 }
 
 }  // namespace nfdt::synth

@@ -14,6 +14,7 @@
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
 #include "core/geometry/motion_extension.h"
+#include "core/synth/face_model.h"
 #include "core/synth/tessellation.h"
 
 namespace nfdt::synth {
@@ -61,8 +62,11 @@ class ProductionHead {
   // extension of the face's motion, still at the neck's cut and far from
   // the face (motion_extension.h): the skin under the jaw goes with the
   // chin.
+  // The eyeballs turn about their centres by `gaze` (face_model.h; still
+  // when it is zero).
   // INVALID_ARGUMENT when `face` does not have the face's rows.
-  absl::StatusOr<Positions> Pose(const Positions& face) const;
+  absl::StatusOr<Positions> Pose(const Positions& face,
+                                 const EyeGaze& gaze = {}) const;
 
  private:
   ProductionHead() = default;
@@ -80,6 +84,11 @@ class ProductionHead {
   int skin_vertices_ = 0;
   std::vector<int> still_skin_;
   std::vector<Follower> followers_;
+  struct Eyeball {
+    int first = 0, count = 0;                          // its vertices
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // mm
+  };
+  Eyeball eyeballs_[2];  // [0] the left eye (x > 0)
   MotionExtension skin_motion_;
 };
 

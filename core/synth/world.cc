@@ -38,14 +38,26 @@ std::string Numbered(const char* prefix, int i, int width) {
   return buf;
 }
 
-// The mirror unit of a _L / _R name, or -1.
-int Mirror(int unit) {
-  const std::string& n = ActionUnitNames()[unit];
+// The mirror unit of a _L / _R name of `set`, or -1.
+int Mirror(int unit, UnitSet set) {
+  const std::string& n = ActionUnitNames(set)[unit];
   if (n.size() < 2) return -1;
   const std::string tail = n.substr(n.size() - 2);
-  if (tail == "_L") return FindActionUnit(n.substr(0, n.size() - 2) + "_R");
-  if (tail == "_R") return FindActionUnit(n.substr(0, n.size() - 2) + "_L");
-  return -1;
+  const std::string stem = n.substr(0, n.size() - 2);
+  const std::string other = tail == "_L" ? "_R" : "_L";
+  if (tail != "_L" && tail != "_R") return -1;
+  // The eyes look one way together: one eye's look out with the other's in.
+  if (stem == "eyeLookIn") return FindActionUnit("eyeLookOut" + other, set);
+  if (stem == "eyeLookOut") return FindActionUnit("eyeLookIn" + other, set);
+  return FindActionUnit(stem + other, set);
+}
+
+// mouthClose takes back the jaw's opening: no more of it than of jawOpen.
+void CloseOnlyOverTheJaw(UnitSet set, Activations* a) {
+  const int close = FindActionUnit("mouthClose", set);
+  if (close < 0 || (*a)(close) == 0) return;
+  const int jaw = FindActionUnit("jawOpen", set);
+  (*a)(jaw) = std::max((*a)(jaw), (*a)(close));
 }
 
 RigidMotion MakeMotion(double rx, double ry, double rz,
@@ -106,21 +118,23 @@ absl::StatusOr<uint64_t> TestWorldPeopleSeed(int k) {
   return (static_cast<uint64_t>(k) << 32) + uint64_t{1000000};
 }
 
-Activations RandomCombination(uint64_t seed) {
+Activations RandomCombination(uint64_t seed, UnitSet set) {
   Rng rng(seed);
-  const int n = NumActionUnits();
+  const int n = NumActionUnits(set);
   Activations a = Activations::Zero(n);
   const int count = 1 + rng.Below(4);
-  if (rng.Uniform() < 0.35) a(FindActionUnit("jawOpen")) = rng.Uniform(0.3, 1);
+  if (rng.Uniform() < 0.35)
+    a(FindActionUnit("jawOpen", set)) = rng.Uniform(0.3, 1);
   for (int c = 0; c < count; ++c) {
     const int k = rng.Below(n);
     const double v = rng.Uniform(0.3, 1);
     a(k) = std::max(a(k), v);
-    const int m = Mirror(k);
+    const int m = Mirror(k, set);
     if (m >= 0 && rng.Uniform() < 0.6) {
       a(m) = std::max(a(m), std::min(1.0, v * rng.Uniform(0.8, 1.1)));
     }
   }
+  CloseOnlyOverTheJaw(set, &a);
   return a;
 }
 
@@ -133,13 +147,14 @@ Activations PerformPrompt(const Activations& prompt, uint64_t seed) {
   return a;
 }
 
-std::vector<Activations> RandomPerformance(uint64_t seed, int frames) {
+std::vector<Activations> RandomPerformance(uint64_t seed, int frames,
+                                           UnitSet set) {
   Rng rng(seed);
-  const int n = NumActionUnits();
+  const int n = NumActionUnits(set);
   std::vector<Activations> out(frames, Activations::Zero(n));
   const int units = 4 + rng.Below(4);
   std::vector<int> chosen;
-  if (rng.Uniform() < 0.7) chosen.push_back(FindActionUnit("jawOpen"));
+  if (rng.Uniform() < 0.7) chosen.push_back(FindActionUnit("jawOpen", set));
   while (static_cast<int>(chosen.size()) < units) {
     const int k = rng.Below(n);
     if (std::find(chosen.begin(), chosen.end(), k) == chosen.end()) {
@@ -148,7 +163,7 @@ std::vector<Activations> RandomPerformance(uint64_t seed, int frames) {
   }
   for (int k : chosen) {
     const int bumps = 1 + rng.Below(3);
-    const int m = Mirror(k);
+    const int m = Mirror(k, set);
     const bool paired = m >= 0 && rng.Uniform() < 0.5;
     for (int b = 0; b < bumps; ++b) {
       const double centre = rng.Uniform(0, frames - 1);
@@ -163,6 +178,7 @@ std::vector<Activations> RandomPerformance(uint64_t seed, int frames) {
       }
     }
   }
+  for (Activations& a : out) CloseOnlyOverTheJaw(set, &a);
   return out;
 }
 
@@ -176,14 +192,15 @@ World::World(const WorldOptions& options) : options_(options) {
     template_identity_.lip_gap_scale = 0.1;
     creature_identity_.lip_gap_scale = 0.1;
   }
+  const UnitSet units = options.units;
   template_model_ =
-      std::make_unique<FaceModel>(template_identity_, regular_.samples);
+      std::make_unique<FaceModel>(template_identity_, regular_.samples, units);
   if (options.whole_head) {
     template_head_ = std::make_unique<ProductionHead>(
         HeadOf(regular_, template_model_->neutral()));
-    const ProductionHead irregular_head =
-        HeadOf(irregular_,
-               FaceModel(template_identity_, irregular_.samples).neutral());
+    const ProductionHead irregular_head = HeadOf(
+        irregular_,
+        FaceModel(template_identity_, irregular_.samples, units).neutral());
     template_topology_ = {regular_.name + "_head",
                           template_head_->neutral().num_vertices(),
                           template_head_->neutral().faces};
@@ -206,11 +223,11 @@ World::World(const WorldOptions& options) : options_(options) {
   // of its own: the subjects' draws below are the same with or without it.
   Rng prompt_rng = Rng::Stream(seed, 102);
   for (int e = 0; options.shared_prompts && e < options.expressions; ++e) {
-    Activations prompt = Activations::Zero(NumActionUnits());
-    if (options.unit_prompts && e < NumActionUnits()) {
+    Activations prompt = Activations::Zero(NumActionUnits(units));
+    if (options.unit_prompts && e < NumActionUnits(units)) {
       prompt(e) = 1;
     } else {
-      prompt = RandomCombination(prompt_rng.Next());
+      prompt = RandomCombination(prompt_rng.Next(), units);
     }
     prompts_.push_back({Numbered("expr_", e, 2), prompt});
   }
@@ -235,7 +252,7 @@ World::World(const WorldOptions& options) : options_(options) {
       subject.expressions.push_back(
           {Numbered("expr_", e, 2),
            options.shared_prompts ? PerformPrompt(prompts_[e].activations, draw)
-                                  : RandomCombination(draw)});
+                                  : RandomCombination(draw, units)});
       RigidMotion m;
       if (options.head_motion) {
         const double deg = kPi / 180;
@@ -249,7 +266,7 @@ World::World(const WorldOptions& options) : options_(options) {
     for (int q = 0; q < options.sequences; ++q) {
       subject.sequences.push_back(
           {Numbered("seq_", q, 1),
-           RandomPerformance(srng.Next(), options.sequence_frames)});
+           RandomPerformance(srng.Next(), options.sequence_frames, units)});
       // Slow sway: a sinusoid per rotation / translation axis.
       double ph[6], am[6];
       for (int k = 0; k < 6; ++k) {
@@ -280,18 +297,18 @@ World::World(const WorldOptions& options) : options_(options) {
   // random combinations; two sequences; the same for every target.
   Rng erng = Rng::Stream(people, 200);
   std::vector<Activations> static_set;
-  for (int k = 0; k < NumActionUnits(); ++k) {
-    Activations a = Activations::Zero(NumActionUnits());
+  for (int k = 0; k < NumActionUnits(units); ++k) {
+    Activations a = Activations::Zero(NumActionUnits(units));
     a(k) = 1;
     static_set.push_back(a);
   }
   for (int e = 0; e < options.eval_static_extra; ++e) {
-    static_set.push_back(RandomCombination(erng.Next()));
+    static_set.push_back(RandomCombination(erng.Next(), units));
   }
   std::vector<std::vector<Activations>> eval_sequences;
   for (int q = 0; q < 2; ++q) {
     eval_sequences.push_back(
-        RandomPerformance(erng.Next(), options.sequence_frames));
+        RandomPerformance(erng.Next(), options.sequence_frames, units));
   }
   int eval_count = 0;
   for (int s = 0; s < options.subjects; ++s) {
@@ -336,7 +353,8 @@ World::World(const WorldOptions& options) : options_(options) {
 
 Positions World::TemplateFrame(const Activations& activations) const {
   if (!template_head_) return template_model_->Evaluate(activations);
-  return Required(template_head_->Pose(template_model_->Evaluate(activations)),
+  return Required(template_head_->Pose(template_model_->Evaluate(activations),
+                                       GazeOf(activations, options_.units)),
                   "the template head's frame");
 }
 
@@ -352,10 +370,11 @@ Rig World::TemplateRig() const {
   Rig rig;
   rig.neutral = template_head_ ? template_head_->neutral()
                                : MakeMesh(regular_, template_model_->neutral());
-  for (int k = 0; k < NumActionUnits(); ++k) {
-    Activations a = Activations::Zero(NumActionUnits());
+  const UnitSet units = options_.units;
+  for (int k = 0; k < NumActionUnits(units); ++k) {
+    Activations a = Activations::Zero(NumActionUnits(units));
     a(k) = 1;
-    rig.shapes.push_back({ActionUnitNames()[k], TemplateFrame(a)});
+    rig.shapes.push_back({ActionUnitNames(units)[k], TemplateFrame(a)});
   }
   return rig;
 }
@@ -371,7 +390,7 @@ SubjectData World::GenerateIrregularCaptures(int index) const {
 SubjectData World::Capture(int index, const Tessellation& tess,
                            bool database) const {
   const Subject& subject = subjects_[index];
-  const FaceModel model(subject.identity, tess.samples);
+  const FaceModel model(subject.identity, tess.samples, options_.units);
   SubjectData data;
   std::unique_ptr<ProductionHead> head;
   if (options_.whole_head) {
@@ -381,7 +400,9 @@ SubjectData World::Capture(int index, const Tessellation& tess,
     data.neutral = MakeMesh(tess, model.neutral());
   }
   const auto frame = [&](const Activations& a) {
-    return head ? Required(head->Pose(model.Evaluate(a)), "a head's frame")
+    return head ? Required(
+                      head->Pose(model.Evaluate(a), GazeOf(a, options_.units)),
+                      "a head's frame")
                 : model.Evaluate(a);
   };
   for (int e = 0; e < static_cast<int>(subject.expressions.size()); ++e) {
@@ -421,7 +442,8 @@ absl::StatusOr<EvalCaseResult> World::GenerateEvalCase(int index) const {
                                  : creature_identity_;
   if (spec.production) return GenerateProductionCase(spec, identity);
   const Tessellation& tess = spec.irregular ? irregular_ : regular_;
-  const FaceModel target(identity, tess.samples);
+  const UnitSet units = options_.units;
+  const FaceModel target(identity, tess.samples, units);
   EvalCaseResult out;
   std::unique_ptr<ProductionHead> head;
   if (options_.whole_head) {
@@ -435,11 +457,11 @@ absl::StatusOr<EvalCaseResult> World::GenerateEvalCase(int index) const {
   } else {
     out.target_neutral = MakeMesh(tess, target.neutral());
   }
-  const Positions t0 = TemplateFrame(Activations::Zero(NumActionUnits()));
+  const Positions t0 = TemplateFrame(Activations::Zero(NumActionUnits(units)));
   std::vector<Positions> unit_shapes;
   if (spec.linear_template) {
-    for (int k = 0; k < NumActionUnits(); ++k) {
-      Activations a = Activations::Zero(NumActionUnits());
+    for (int k = 0; k < NumActionUnits(units); ++k) {
+      Activations a = Activations::Zero(NumActionUnits(units));
       a(k) = 1;
       unit_shapes.push_back(TemplateFrame(a) - t0);
     }
@@ -449,7 +471,7 @@ absl::StatusOr<EvalCaseResult> World::GenerateEvalCase(int index) const {
       // The template frame is the rig's linear blend of its unit shapes; the
       // truth stays the nonlinear model (the paper's Fig. 6 case).
       Positions p = t0;
-      for (int k = 0; k < NumActionUnits(); ++k) {
+      for (int k = 0; k < NumActionUnits(units); ++k) {
         if (a(k) != 0) p += a(k) * unit_shapes[k];
       }
       out.template_frames.push_back(p);
@@ -457,7 +479,8 @@ absl::StatusOr<EvalCaseResult> World::GenerateEvalCase(int index) const {
       out.template_frames.push_back(TemplateFrame(a));
     }
     if (head) {
-      NFDT_ASSIGN_OR_RETURN(Positions posed, head->Pose(target.Evaluate(a)));
+      NFDT_ASSIGN_OR_RETURN(Positions posed,
+                            head->Pose(target.Evaluate(a), GazeOf(a, units)));
       out.ground_truth.push_back(std::move(posed));
     } else {
       out.ground_truth.push_back(target.Evaluate(a));
@@ -488,7 +511,7 @@ absl::StatusOr<EvalCaseResult> World::GenerateProductionCase(
   Rng rng = Rng::Stream(identity.field_seed, 31);
   const Tessellation tess =
       ProductionTessellation(options_.resolution, rng.Next());
-  const FaceModel target(identity, tess.samples);
+  const FaceModel target(identity, tess.samples, options_.units);
   NFDT_ASSIGN_OR_RETURN(
       const ProductionHead head,
       ProductionHead::Build(tess, target.neutral(),
@@ -511,7 +534,9 @@ absl::StatusOr<EvalCaseResult> World::GenerateProductionCase(
   out.scored_vertices = head.face_vertices();
   for (const Activations& a : spec.frames) {
     out.template_frames.push_back(TemplateFrame(a));
-    NFDT_ASSIGN_OR_RETURN(const Positions posed, head.Pose(target.Evaluate(a)));
+    NFDT_ASSIGN_OR_RETURN(
+        const Positions posed,
+        head.Pose(target.Evaluate(a), GazeOf(a, options_.units)));
     out.ground_truth.push_back(delivered(posed));
   }
   return out;

@@ -61,6 +61,10 @@ struct WorldOptions {
   // jaw. The face's vertices come first and are the ones scored; there are
   // no body cases (a head is already delivered whole).
   bool whole_head = false;
+  // The template rig's units and what the people perform (face_model.h): the
+  // core 26 (the default model's), or the ARKit set's 51. A core world is
+  // the same bit for bit as before the ARKit set existed.
+  UnitSet units = UnitSet::kCore;
 
   // INVALID_ARGUMENT naming the field when a count is out of range.
   absl::Status Validate() const;
@@ -214,14 +218,17 @@ class World {
 // their first four people). INVALID_ARGUMENT for k outside [1, 1000000].
 absl::StatusOr<uint64_t> TestWorldPeopleSeed(int k);
 
-// A random sparse combination of 1-4 units (mirrored pairs often together).
-Activations RandomCombination(uint64_t seed);
+// A random sparse combination of 1-4 units of `set` (mirrored pairs often
+// together; mouthClose only over a jawOpen at least as open).
+Activations RandomCombination(uint64_t seed, UnitSet set = UnitSet::kCore);
 // A person performing `prompt`: each active unit's activation scaled by
 // 1 + 0.15 N(0, 1), clamped to [0, 1].
 Activations PerformPrompt(const Activations& prompt, uint64_t seed);
 // Smooth activation curves over `frames` frames, a few units at a time,
 // each rising to a key pose of activation 0.6-1 and back (one to three times).
-std::vector<Activations> RandomPerformance(uint64_t seed, int frames);
+// mouthClose, as in RandomCombination, only over as much jawOpen.
+std::vector<Activations> RandomPerformance(uint64_t seed, int frames,
+                                           UnitSet set = UnitSet::kCore);
 
 }  // namespace nfdt::synth
 

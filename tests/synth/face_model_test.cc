@@ -359,3 +359,105 @@ TEST(FaceModelTest, IdiosyncrasyIsSmallAndInvisibleInTheNeutral) {
 
 }  // namespace
 }  // namespace nfdt::synth
+
+namespace nfdt::synth {
+namespace {
+
+// The ARKit set (face_model.h): ARKit's names but tongueOut, the core units
+// responding exactly as in a core model, the halves of a split unit each
+// moving their own side.
+TEST(FaceModelTest, TheArkitSetNamesArkitsShapesAndKeepsTheCoreUnits) {
+  const std::vector<std::string>& names = ActionUnitNames(UnitSet::kArkit);
+  EXPECT_EQ(names.size(), 51u);
+  EXPECT_EQ(NumActionUnits(UnitSet::kArkit), 51);
+  for (const char* name :
+       {"eyeLookUp_L", "eyeLookOut_R", "eyeSquint_L", "jawForward", "jawLeft",
+        "mouthClose", "mouthRight", "mouthDimple_R", "mouthRollLower",
+        "mouthShrugUpper", "mouthPress_L", "mouthUpperUp_R", "mouthLowerDown_L",
+        "jawOpen", "eyeBlink_R", "browInnerUp"}) {
+    EXPECT_GE(FindActionUnit(name, UnitSet::kArkit), 0) << name;
+  }
+  for (const char* name : {"tongueOut", "mouthPress", "mouthUpperUp"})
+    EXPECT_EQ(FindActionUnit(name, UnitSet::kArkit), -1) << name;
+  EXPECT_EQ(NumActionUnits(), 26);
+  EXPECT_EQ(FindActionUnit("jawLeft"), -1);
+  ASSERT_TRUE(ParseUnitSet("arkit").ok());
+  EXPECT_FALSE(ParseUnitSet("arkit52").ok());
+
+  const std::vector<SurfaceSample> samples =
+      RegularTessellation(Resolution::kLo).samples;
+  const Identity id = SampleIdentity(33);
+  const FaceModel core(id, samples), arkit(id, samples, UnitSet::kArkit);
+  ASSERT_EQ(core.neutral(), arkit.neutral());
+  Activations mix = Activations::Zero(26), mix_arkit = Activations::Zero(51);
+  for (int k = 0; k < NumActionUnits(); ++k) {
+    const std::string& name = ActionUnitNames()[k];
+    const int j = FindActionUnit(name, UnitSet::kArkit);
+    if (j < 0) continue;  // split in the ARKit set
+    Activations a = Activations::Zero(51);
+    a(j) = 0.8;
+    EXPECT_EQ(core.Evaluate(Unit(name, 0.8)), arkit.Evaluate(a)) << name;
+    mix(k) = mix_arkit(j) = 0.1 + 0.03 * k;
+  }
+  EXPECT_EQ(core.Evaluate(mix), arkit.Evaluate(mix_arkit));
+
+  Activations left = Activations::Zero(51);
+  left(FindActionUnit("mouthUpperUp_L", UnitSet::kArkit)) = 1;
+  const Positions d = arkit.Evaluate(left) - arkit.neutral();
+  double on_left = 0, on_right = 0;
+  for (int i = 0; i < d.rows(); ++i)
+    (arkit.neutral()(i, 0) > 0 ? on_left : on_right) += d.row(i).norm();
+  std::printf("mouthUpperUp_L: %.0f%% of its motion on the left\n",
+              100 * on_left / (on_left + on_right));
+  EXPECT_GT(on_left, 4 * on_right);
+}
+
+// mouthClose is what closes the lips over an open jaw: with jawOpen the lower
+// lip comes back to its neutral place while the chin stays down; alone it
+// lifts the lower lip by about the jaw's opening.
+TEST(FaceModelTest, MouthCloseClosesTheLipsOverAnOpenJaw) {
+  const Tessellation tess = RegularTessellation(Resolution::kLo);
+  const FaceModel m(SampleIdentity(5), tess.samples, UnitSet::kArkit);
+  int lip = -1, chin = -1;
+  double best_lip = 1e9, best_chin = 1e9;
+  for (int i = 0; i < static_cast<int>(tess.samples.size()); ++i) {
+    const SurfaceSample& q = tess.samples[i];
+    const double du = std::abs(q.u - 0.5);
+    if (q.side < 0 && std::abs(q.v - DomainCuts::kMouthV) < 1e-12 &&
+        du < best_lip) {
+      best_lip = du;
+      lip = i;
+    }
+    const double dc = du + std::abs(q.v - 0.05);
+    if (dc < best_chin) {
+      best_chin = dc;
+      chin = i;
+    }
+  }
+  ASSERT_GE(lip, 0);
+  const int jaw = FindActionUnit("jawOpen", UnitSet::kArkit);
+  const int close = FindActionUnit("mouthClose", UnitSet::kArkit);
+  Activations open = Activations::Zero(51), both = open, alone = open;
+  open(jaw) = 1;
+  both(jaw) = both(close) = 1;
+  alone(close) = 1;
+  const Positions& n = m.neutral();
+  const Positions po = m.Evaluate(open), pb = m.Evaluate(both),
+                  pa = m.Evaluate(alone);
+  const double opened = (po.row(lip) - n.row(lip)).norm();
+  const double closed = (pb.row(lip) - n.row(lip)).norm();
+  const double chin_open = (po.row(chin) - n.row(chin)).norm();
+  const double chin_both = (pb.row(chin) - n.row(chin)).norm();
+  const double lifted = pa(lip, 1) - n(lip, 1);
+  std::printf(
+      "lower lip: jawOpen %.1f mm, with mouthClose %.1f mm; chin %.1f -> "
+      "%.1f mm; mouthClose alone lifts the lip %.1f mm\n",
+      opened, closed, chin_open, chin_both, lifted);
+  EXPECT_GT(opened, 15);
+  EXPECT_LT(closed, 0.2 * opened);
+  EXPECT_GT(chin_both, 0.3 * chin_open);
+  EXPECT_GT(lifted, 0.6 * opened);
+}
+
+}  // namespace
+}  // namespace nfdt::synth

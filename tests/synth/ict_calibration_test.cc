@@ -46,7 +46,10 @@ Motion Measure(const Positions& neutral, const Positions& shape,
   return m;
 }
 
-TEST(IctCalibrationTest, ActionUnitsMoveLikeAProductionRig) {
+// Each unit of `set` against the kit's shape of the same name (or its left
+// and right shapes together); mouthClose, which the kit and ARKit define as
+// what closes the lips over an open jaw, is measured alone as the kit's is.
+void ExpectUnitsMoveLikeTheKit(UnitSet set) {
   const std::string shared = ::nfdt::testing::SharedDataDir();
   const std::string dir = shared + "/ict-facekit";
   if (shared.empty() || !FileExists(dir + "/generic_neutral_mesh.obj")) {
@@ -66,6 +69,7 @@ TEST(IctCalibrationTest, ActionUnitsMoveLikeAProductionRig) {
   o.subjects = 0;
   o.heldout = 0;
   o.eval_subjects = 0;
+  o.units = set;
   const World world(o);
   const FaceModel& tmpl = world.template_model();
   const int nv = tmpl.num_vertices();
@@ -75,7 +79,7 @@ TEST(IctCalibrationTest, ActionUnitsMoveLikeAProductionRig) {
   for (double a : area) total += a;
 
   std::vector<double> max_ratios, density_ratios;
-  for (const std::string& name : ActionUnitNames()) {
+  for (const std::string& name : ActionUnitNames(set)) {
     // Ours may be one unit where the kit has a left and a right shape.
     std::vector<std::string> kit = {name};
     if (!FileExists(dir + "/" + name + ".obj"))
@@ -89,8 +93,8 @@ TEST(IctCalibrationTest, ActionUnitsMoveLikeAProductionRig) {
       theirs.max_mm = std::max(theirs.max_mm, m.max_mm);
       theirs.volume += m.volume;
     }
-    Activations a = Activations::Zero(NumActionUnits());
-    a(FindActionUnit(name)) = 1;
+    Activations a = Activations::Zero(NumActionUnits(set));
+    a(FindActionUnit(name, set)) = 1;
     const Motion ours = Measure(tmpl.neutral(), tmpl.Evaluate(a), area, nv);
     const double max_ratio = ours.max_mm / theirs.max_mm;
     // Mean motion per unit of face area, so the kit's larger face region
@@ -116,6 +120,14 @@ TEST(IctCalibrationTest, ActionUnitsMoveLikeAProductionRig) {
   EXPECT_LT(median(max_ratios), 1.33);
   EXPECT_GT(median(density_ratios), 0.6);
   EXPECT_LT(median(density_ratios), 1.67);
+}
+
+TEST(IctCalibrationTest, ActionUnitsMoveLikeAProductionRig) {
+  ExpectUnitsMoveLikeTheKit(UnitSet::kCore);
+}
+
+TEST(IctCalibrationTest, TheArkitSetsUnitsMoveLikeAProductionRig) {
+  ExpectUnitsMoveLikeTheKit(UnitSet::kArkit);
 }
 
 }  // namespace

@@ -495,18 +495,24 @@ TEST(WorldTest, DatabaseCarriesSmallRigidHeadMotionTruthNone) {
   EXPECT_EQ(PositionsHash(truth), PositionsHash(d.truth_expressions[0]));
 }
 
-TEST(WorldTest, NoFlippedTrianglesAtAnyActivation) {
+// With `set`'s units alone at three activations, all at 1, and 40 random
+// vectors; mouthClose (ARKit set) never past jawOpen, as in the world's draws
+// (RandomCombination): alone it lifts the lower lip through the upper.
+void ExpectNoFlippedTriangles(UnitSet set) {
   WorldOptions o = SmallWorld();
   o.subjects = 24;
   o.expressions = 0;
+  o.units = set;
   const World world(o);
   std::vector<Identity> ids = {world.template_identity(),
                                world.creature_identity()};
   for (const Subject& s : world.subjects()) ids.push_back(s.identity);
-  const int n = NumActionUnits();
+  const int n = NumActionUnits(set);
+  const int jaw = FindActionUnit("jawOpen", set);
+  const int close = FindActionUnit("mouthClose", set);
   for (const Tessellation* tess : {&world.regular(), &world.irregular()}) {
     for (const Identity& id : ids) {
-      const FaceModel model(id, tess->samples);
+      const FaceModel model(id, tess->samples, set);
       EXPECT_EQ(FlippedTriangles(model.neutral(), model.neutral(), tess->faces),
                 0);
       std::vector<Activations> tests;
@@ -526,13 +532,22 @@ TEST(WorldTest, NoFlippedTrianglesAtAnyActivation) {
           v(k) = rng.Uniform() < 0.5 ? rng.Uniform() : 1.0;
         tests.push_back(v);
       }
-      for (const Activations& v : tests) {
+      for (Activations& v : tests) {
+        if (close >= 0) v(jaw) = std::max(v(jaw), v(close));
         const int f =
             FlippedTriangles(model.neutral(), model.Evaluate(v), tess->faces);
         EXPECT_EQ(f, 0) << tess->name << " flips at " << v.transpose();
       }
     }
   }
+}
+
+TEST(WorldTest, NoFlippedTrianglesAtAnyActivation) {
+  ExpectNoFlippedTriangles(UnitSet::kCore);
+}
+
+TEST(WorldTest, NoFlippedTrianglesAtAnyActivationOfTheArkitSet) {
+  ExpectNoFlippedTriangles(UnitSet::kArkit);
 }
 
 // Delta transfer (S0 + T_P - T0) against the ground truth on the default
@@ -583,6 +598,61 @@ TEST(WorldTest, DeltaTransferIsClearlyWrongOnTheEvalSet) {
       err, disp, 100 * err / disp);
   EXPECT_GE(err, 1.5);
   EXPECT_GE(err / disp, 0.25);
+}
+
+}  // namespace
+}  // namespace nfdt::synth
+
+namespace nfdt::synth {
+namespace {
+
+// An ARKit whole-head world: its rig has the set's 51 shapes, and the eye
+// looks turn the eyeball of their side about its centre (rigidly), carrying
+// the lids, while the other eyeball holds still.
+TEST(WorldTest, AnArkitWholeHeadsLooksTurnItsEyeballs) {
+  WorldOptions o;
+  o.subjects = 2;
+  o.heldout = 1;
+  o.expressions = 2;
+  o.sequences = 0;
+  o.eval_subjects = 1;
+  o.whole_head = true;
+  o.units = UnitSet::kArkit;
+  const World world(o);
+  const Rig rig = world.TemplateRig();
+  ASSERT_OK(rig.Validate());
+  ASSERT_EQ(rig.shapes.size(), 51u);
+  for (int k = 0; k < 51; ++k)
+    EXPECT_EQ(rig.shapes[k].name, ActionUnitNames(UnitSet::kArkit)[k]);
+  const Positions& n = rig.neutral.positions;
+  const int face = static_cast<int>(world.regular().samples.size());
+  auto shape = [&](const std::string& name) -> const Positions& {
+    return rig.shapes[FindActionUnit(name, UnitSet::kArkit)].positions;
+  };
+  // Vertices that move rigidly under eyeLookUp_L past the face: the left
+  // eyeball (x > 0).
+  const Positions& up = shape("eyeLookUp_L");
+  std::vector<int> moved;
+  for (int i = face; i < n.rows(); ++i) {
+    if ((up.row(i) - n.row(i)).norm() > 0.5) moved.push_back(i);
+  }
+  ASSERT_GT(moved.size(), 50u);
+  Eigen::RowVector3d centre = Eigen::RowVector3d::Zero();
+  for (int i : moved) centre += n.row(i);
+  centre /= moved.size();
+  EXPECT_GT(centre.x(), 10);
+  int front = moved[0];
+  for (int i : moved) {
+    if (n(i, 2) > n(front, 2)) front = i;
+    // Rigid: every pair of moved vertices keeps its distance.
+    EXPECT_NEAR((up.row(i) - up.row(moved[0])).norm(),
+                (n.row(i) - n.row(moved[0])).norm(), 1e-9);
+  }
+  EXPECT_GT(up(front, 1) - n(front, 1), 2);  // the front of the eye goes up
+  const Positions& down = shape("eyeLookDown_R");
+  for (int i : moved) EXPECT_EQ(down.row(i), n.row(i));
+  const Positions& out = shape("eyeLookOut_L");
+  EXPECT_GT(out(front, 0) - n(front, 0), 2);  // toward +x, the left ear
 }
 
 }  // namespace

@@ -30,17 +30,18 @@ using json = nlohmann::json;
 using synth::World;
 
 // Non-zero activations by unit name.
-json ActivationsJson(const synth::Activations& a) {
+json ActivationsJson(const synth::Activations& a, synth::UnitSet set) {
   json out = json::object();
   for (int k = 0; k < a.size(); ++k) {
-    if (a(k) != 0) out[synth::ActionUnitNames()[k]] = a(k);
+    if (a(k) != 0) out[synth::ActionUnitNames(set)[k]] = a(k);
   }
   return out;
 }
 
-json FramesJson(const std::vector<synth::Activations>& frames) {
+json FramesJson(const std::vector<synth::Activations>& frames,
+                synth::UnitSet set) {
   json out = json::array();
-  for (const auto& a : frames) out.push_back(ActivationsJson(a));
+  for (const auto& a : frames) out.push_back(ActivationsJson(a, set));
   return out;
 }
 
@@ -100,7 +101,8 @@ absl::Status WriteWorldPromptSheet(const World& world,
     p.name = e.name;
     for (int k = 0; k < e.activations.size(); ++k) {
       if (e.activations(k) != 0)
-        p.weights.emplace_back(synth::ActionUnitNames()[k], e.activations(k));
+        p.weights.emplace_back(synth::ActionUnitNames(world.options().units)[k],
+                               e.activations(k));
     }
     sheet.push_back(std::move(p));
   }
@@ -135,7 +137,8 @@ absl::Status WriteManifest(const World& world, int test_world,
   m["people_seed"] = o.people_seed != 0 ? o.people_seed : o.seed;
   if (test_world > 0) m["test_world"] = test_world;
   m["resolution"] = synth::ResolutionName(o.resolution);
-  m["action_units"] = synth::ActionUnitNames();
+  m["action_units"] = synth::ActionUnitNames(o.units);
+  m["action_unit_set"] = synth::UnitSetName(o.units);
   auto topo = [](const synth::Topology& t) {
     return json{{"name", t.name},
                 {"id", HashToHex(TopologyHash(t.vertices, t.faces))},
@@ -160,7 +163,7 @@ absl::Status WriteManifest(const World& world, int test_world,
           {{"name", x.name},
            {"path", "database/" + s.name + "/expressions/" + x.name + ".obj"},
            {"truth", "truth/" + s.name + "/expressions/" + x.name + ".obj"},
-           {"activations", ActivationsJson(x.activations)}});
+           {"activations", ActivationsJson(x.activations, o.units)}});
     }
     for (const auto& x : s.sequences) {
       q.push_back(
@@ -168,7 +171,7 @@ absl::Status WriteManifest(const World& world, int test_world,
            {"path", "database/" + s.name + "/sequences/" + x.name + ".pc2"},
            {"truth", "truth/" + s.name + "/sequences/" + x.name + ".pc2"},
            {"frames", x.frames.size()},
-           {"activations", FramesJson(x.frames)}});
+           {"activations", FramesJson(x.frames, o.units)}});
     }
     subjects.push_back({{"name", s.name},
                         {"split", s.split},
@@ -191,7 +194,7 @@ absl::Status WriteManifest(const World& world, int test_world,
                                            : "template"},
          {"template_frames", c.linear_template ? "linear_blend" : "model"},
          {"frames", c.frames.size()},
-         {"activations", FramesJson(c.frames)}});
+         {"activations", FramesJson(c.frames, o.units)}});
   }
   json captured = json::array();
   for (int s : IrregularlyCapturedSubjects(world))
@@ -210,7 +213,7 @@ int RunSynth(const std::vector<std::string>& args) {
   FlagSet flags("nfdt synth",
                 "Generates the synthetic face world: template rig, subject "
                 "database, true template expressions, evaluation set.");
-  std::string out, res = "lo";
+  std::string out, res = "lo", units = "core";
   int seed = 1, subjects = 120, heldout = -1, expressions = 40, sequences = 2,
       frames = 60, eval_subjects = -1, threads = 0, test_world = 0;
   bool head_motion = true, shared_prompts = true, unit_prompts = false,
@@ -246,6 +249,10 @@ int RunSynth(const std::vector<std::string>& args) {
              "the head and down the neck, for the template, the database "
              "and the eval targets (no body cases); the default model is "
              "not trained for them");
+  flags.String("units", &units,
+               "the template rig's action units: core (26, the default "
+               "model's) or arkit (ARKit's 52 names but tongueOut, 51; "
+               "core/synth/face_model.h)");
   flags.Int("threads", &threads,
             "worker threads (0: three per core, writing waits on the disk)");
   if (int rc = ParseOrExit(flags, args); rc >= 0) return rc;
@@ -274,6 +281,9 @@ int RunSynth(const std::vector<std::string>& args) {
   options.shared_prompts = shared_prompts;
   options.unit_prompts = unit_prompts;
   options.whole_head = whole_head;
+  absl::StatusOr<synth::UnitSet> unit_set = synth::ParseUnitSet(units);
+  if (!unit_set.ok()) return Fail(unit_set.status());
+  options.units = *unit_set;
   options.sequences = sequences;
   options.sequence_frames = frames;
   options.eval_subjects = eval_subjects;
