@@ -10,6 +10,8 @@ namespace {
 
 TEST(SynthWorldBaselinesTest, IrregularTessellationMatchesRegular) {
   synth::WorldOptions o;
+  o.whole_head = false;  // the face mask's tessellations
+  o.units = synth::UnitSet::kCore;
   o.subjects = 6;
   o.heldout = 1;
   o.expressions = 2;

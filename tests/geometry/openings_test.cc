@@ -378,7 +378,9 @@ TEST(OpeningsTest, TheIctKitsOwnShapesOpenTheLipsWithoutFlips) {
 // eyeBlink closes at least 80% of each lid's gap, and no skin triangle
 // flips.
 TEST(OpeningsTest, TwoProductionHeadsOfTheWorldOpenTheirLipsAndCloseTheirLids) {
-  synth::WorldOptions o;  // seed 1: the template of Faces and the model
+  synth::WorldOptions o;  // seed 1: the template of Faces
+  o.whole_head = false;   // the face-mask template, registered onto heads
+  o.units = synth::UnitSet::kCore;
   o.subjects = 8;
   o.heldout = 2;
   o.expressions = 0;

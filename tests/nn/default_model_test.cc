@@ -81,11 +81,13 @@ bool NetworkEarnsItsPlace(const std::vector<Eigen::VectorXd>& model,
 }
 
 // Adds the model's and delta transfer's per-frame errors on one target:
-// template frames (#Vt by 3, mm) in, the target's true frames to compare.
+// template frames (#Vt by 3, mm) in, the target's true frames to compare,
+// over its first `scored` vertices (the face of a whole head; -1: all).
 absl::Status AddErrors(Engine& engine, const Positions& template_neutral,
                        const Mesh& target,
                        const std::vector<Positions>& template_frames,
-                       const std::vector<Positions>& truth, KindErrors* k) {
+                       const std::vector<Positions>& truth, KindErrors* k,
+                       int scored = -1) {
   NFDT_ASSIGN_OR_RETURN(std::string id, engine.RegisterTarget(target));
   NFDT_ASSIGN_OR_RETURN(std::vector<Positions> predicted,
                         engine.Transfer(id, template_frames));
@@ -93,8 +95,14 @@ absl::Status AddErrors(Engine& engine, const Positions& template_neutral,
   NFDT_ASSIGN_OR_RETURN(
       std::vector<Positions> delta,
       DeltaTransfer(template_neutral, template_frames, target.positions));
-  NFDT_ASSIGN_OR_RETURN(auto e_nfdt, PerFrameErrors(predicted, truth));
-  NFDT_ASSIGN_OR_RETURN(auto e_delta, PerFrameErrors(delta, truth));
+  std::vector<Positions> scored_truth = truth;
+  if (scored >= 0) {
+    for (auto* frames : {&predicted, &delta, &scored_truth}) {
+      for (Positions& x : *frames) x = x.topRows(scored).eval();
+    }
+  }
+  NFDT_ASSIGN_OR_RETURN(auto e_nfdt, PerFrameErrors(predicted, scored_truth));
+  NFDT_ASSIGN_OR_RETURN(auto e_delta, PerFrameErrors(delta, scored_truth));
   k->nfdt.insert(k->nfdt.end(), e_nfdt.begin(), e_nfdt.end());
   k->delta.insert(k->delta.end(), e_delta.begin(), e_delta.end());
   return absl::OkStatus();
@@ -122,10 +130,11 @@ TEST(DefaultModelTest, StaysWithinItsMeasuredErrorOnHeldOutSubjects) {
     ASSERT_OK_AND_ASSIGN(const synth::EvalCaseResult c,
                          world.GenerateEvalCase(i));
     ASSERT_OK(AddErrors(*engine, rig.neutral.positions, c.target_neutral,
-                        c.template_frames, c.ground_truth,
-                        &by_kind[spec.kind]));
+                        c.template_frames, c.ground_truth, &by_kind[spec.kind],
+                        c.scored_vertices));
     ASSERT_OK(AddErrors(*prior_only, rig.neutral.positions, c.target_neutral,
-                        c.template_frames, c.ground_truth, &prior_and_delta));
+                        c.template_frames, c.ground_truth, &prior_and_delta,
+                        c.scored_vertices));
   }
   for (const auto& [kind, k] : by_kind) {
     model_and_delta.nfdt.insert(model_and_delta.nfdt.end(), k.nfdt.begin(),
@@ -192,8 +201,12 @@ TEST(DefaultModelTest, BeatsDeltaTransferOnHeldOutDatagenPairs) {
       t_star.push_back(r.template_expression);
       captured.push_back(r.subject_expression);
     }
+    // A whole head's face is what is scored.
+    const int face = world.options().whole_head
+                         ? static_cast<int>(world.regular().samples.size())
+                         : -1;
     ASSERT_OK(AddErrors(*engine, rig.neutral.positions, data.neutral, t_star,
-                        captured, &pairs));
+                        captured, &pairs, face));
   }
   ASSERT_EQ(subjects, kPairsSubjects);
   const ErrorStats n = SummarizeErrors(pairs.nfdt),
@@ -225,18 +238,28 @@ TEST(DefaultModelTest, AFaceOnAWholeBodyMovesAsTheFaceAlone) {
   ASSERT_GE(index, 0) << "no irregular eval case";
   ASSERT_OK_AND_ASSIGN(const synth::EvalCaseResult c,
                        world.GenerateEvalCase(index));
-  const Mesh& face = c.target_neutral;  // mm, the template's frame
-  const Bounds b = ComputeBounds(face.positions);
+  // mm, the template's frame: a face, or a whole head (whose face, its
+  // first scored_vertices, is what is scored).
+  const Mesh& face = c.target_neutral;
+  const int scored =
+      c.scored_vertices < 0 ? face.num_vertices() : c.scored_vertices;
+  const Bounds b = ComputeBounds(face.positions.topRows(scored));
   const double w = b.size()[0], h = b.size()[1];
   const Eigen::RowVector3d centre = 0.5 * (b.min + b.max);
   Mesh body;  // the face's positions and faces (no UVs), then the rest
   body.positions = face.positions;
   body.faces = face.faces;
   const double skull_z = b.min[2] - 10;
-  AppendPart(Ellipsoid({centre[0], centre[1] + 0.05 * h, skull_z},
-                       {0.52 * w, 0.58 * h, 0.45 * w}),
-             &body);
-  AppendBodyBelowNeck(b.min[1] - 40, skull_z, &body);
+  if (scored == face.num_vertices()) {  // a face alone: give it a skull
+    AppendPart(Ellipsoid({centre[0], centre[1] + 0.05 * h, skull_z},
+                         {0.52 * w, 0.58 * h, 0.45 * w}),
+               &body);
+  }
+  const double neck_y =
+      scored == face.num_vertices()
+          ? b.min[1] - 40
+          : ComputeBounds(face.positions).min[1] - 5;  // the head's neck cut
+  AppendBodyBelowNeck(neck_y, skull_z, &body);
   body.positions /= kDecimetre;
 
   struct Row {
@@ -263,9 +286,9 @@ TEST(DefaultModelTest, AFaceOnAWholeBodyMovesAsTheFaceAlone) {
   std::vector<Positions> alone_mm, on_body_mm;
   for (size_t f = 0; f < alone.size(); ++f) {
     alone_mm.push_back(face.positions + alone[f]);
-    on_body_mm.push_back(
-        kDecimetre *
-        (body.positions + on_body[f]).topRows(face.num_vertices()));
+    alone_mm.back() = alone_mm.back().topRows(scored).eval();
+    on_body_mm.push_back(kDecimetre *
+                         (body.positions + on_body[f]).topRows(scored));
     EXPECT_EQ(on_body[f]
                   .bottomRows(body.num_vertices() - face.num_vertices())
                   .cwiseAbs()
@@ -273,9 +296,10 @@ TEST(DefaultModelTest, AFaceOnAWholeBodyMovesAsTheFaceAlone) {
               0.0)
         << "frame " << f << " moves the skull or the body";
   }
-  ASSERT_OK_AND_ASSIGN(rows[0].alone, PerFrameErrors(alone_mm, c.ground_truth));
-  ASSERT_OK_AND_ASSIGN(rows[0].on_body,
-                       PerFrameErrors(on_body_mm, c.ground_truth));
+  std::vector<Positions> truth;
+  for (const Positions& t : c.ground_truth) truth.push_back(t.topRows(scored));
+  ASSERT_OK_AND_ASSIGN(rows[0].alone, PerFrameErrors(alone_mm, truth));
+  ASSERT_OK_AND_ASSIGN(rows[0].on_body, PerFrameErrors(on_body_mm, truth));
   // Delta transfer through each registration.
   for (const Mesh* target : std::vector<const Mesh*>{&face, &body}) {
     ASSERT_OK_AND_ASSIGN(
@@ -285,9 +309,8 @@ TEST(DefaultModelTest, AFaceOnAWholeBodyMovesAsTheFaceAlone) {
                          DeltaTransfer(corr, rig.neutral.positions,
                                        c.template_frames, target->positions));
     const double to_mm = target == &face ? 1.0 : kDecimetre;
-    for (Positions& m : moved)
-      m = to_mm * m.topRows(face.num_vertices()).eval();
-    ASSERT_OK_AND_ASSIGN(auto e, PerFrameErrors(moved, c.ground_truth));
+    for (Positions& m : moved) m = to_mm * m.topRows(scored).eval();
+    ASSERT_OK_AND_ASSIGN(auto e, PerFrameErrors(moved, truth));
     (target == &face ? rows[1].alone : rows[1].on_body) = e;
   }
   for (const Row& r : rows) {

@@ -19,8 +19,12 @@ namespace {
 using ::nfdt::testing::StatusIs;
 using ::testing::HasSubstr;
 
+// The face-mask world of the core units (these tests are about its faces;
+// whole heads and the ARKit set have tests of their own).
 WorldOptions SmallWorld() {
   WorldOptions o;
+  o.whole_head = false;
+  o.units = UnitSet::kCore;
   o.seed = 7;
   o.subjects = 8;
   o.heldout = 4;
@@ -550,16 +554,19 @@ TEST(WorldTest, NoFlippedTrianglesAtAnyActivationOfTheArkitSet) {
   ExpectNoFlippedTriangles(UnitSet::kArkit);
 }
 
-// Delta transfer (S0 + T_P - T0) against the ground truth on the default
-// world's eval cases of template topology (what `nfdt synth` writes to
-// eval/): the world must be hard for it. Its identity effects are mostly
-// ones a blend of template shapes cannot imitate (the direction of motion,
-// the jaw's arc centre and glide, mask extents, wrinkles), so what delta gets
-// wrong is what a learned transfer can fix, while the units stay sized like
-// a production rig's (ict_calibration_test.cc). Measured: 1.55 mm, 38% of
-// the mean displacement (4.09 mm).
+// Delta transfer (S0 + T_P - T0) against the ground truth on the face-mask
+// world's eval cases of template topology (`nfdt synth --whole-head=false
+// --units core` writes them to eval/): the world must be hard for it. Its
+// identity effects are mostly ones a blend of template shapes cannot imitate
+// (the direction of motion, the jaw's arc centre and glide, mask extents,
+// wrinkles), so what delta gets wrong is what a learned transfer can fix, while
+// the units stay sized like a production rig's (ict_calibration_test.cc).
+// Measured: 1.55 mm, 38% of the mean displacement (4.09 mm).
 TEST(WorldTest, DeltaTransferIsClearlyWrongOnTheEvalSet) {
-  const World world{WorldOptions()};
+  WorldOptions face_mask;
+  face_mask.whole_head = false;
+  face_mask.units = UnitSet::kCore;
+  const World world(face_mask);
   const Positions& t0 = world.template_model().neutral();
   double err = 0, disp = 0;
   long count = 0;
