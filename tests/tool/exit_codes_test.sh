@@ -33,6 +33,8 @@ expect 2 "num_patches must be >= 1.*(see nfdt datagen --help)" \
 expect 2 "--split: 'train' or 'heldout'" \
   datagen --template "$work/rig" --database "$work/db" --out "$work/ds" \
   --split both
+expect 2 'error: --units: "arkit52" is not core or arkit' \
+  synth --out "$work/w" --units arkit52
 # Valid flags, missing data: a failure, not a usage error.
 expect 1 "$work/rig" \
   datagen --template "$work/rig" --database "$work/db" --out "$work/ds"
