@@ -460,15 +460,25 @@ const char* UnitSetName(UnitSet set) {
   return set == UnitSet::kArkit ? "arkit" : "core";
 }
 
-EyeGaze GazeOf(const Activations& activations, UnitSet set) {
-  EyeGaze g;
-  if (set != UnitSet::kArkit) return g;
+namespace {
+// `set`'s activations as one entry per unit of the face model, each clamped
+// to [0, 1] (missing trailing entries and units outside `set`: 0).
+std::vector<double> ModelActivations(const Activations& activations,
+                                     UnitSet set) {
   const std::vector<int>& units = SetUnits(set);
   std::vector<double> a(kNumUnits, 0.0);
   for (int k = 0; k < static_cast<int>(units.size()) && k < activations.size();
        ++k) {
     a[units[k]] = Clamp(activations(k), 0, 1);
   }
+  return a;
+}
+}  // namespace
+
+EyeGaze GazeOf(const Activations& activations, UnitSet set) {
+  EyeGaze g;
+  if (set != UnitSet::kArkit) return g;
+  const std::vector<double> a = ModelActivations(activations, set);
   for (int e = 0; e < 2; ++e) {
     const int up = e == 0 ? kLookUpL : kLookUpR;
     const int down = e == 0 ? kLookDownL : kLookDownR;
@@ -839,7 +849,6 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
     lower[i] = sg < 0 ? 1 : 0;
   }
 
-  const int n_units = kNumUnits;
   auto add = [&](int unit, int curve, const Positions& d) {
     fields_.push_back({unit, curve, d});
     fields_.back().unit = unit;
@@ -1262,18 +1271,11 @@ void FaceModel::Build(const std::vector<SurfaceSample>& samples) {
           (d * c + n.cross(d) * sn + n * n.dot(d) * (1 - c)).transpose();
     }
   }
-  (void)n_units;
-  (void)lower;
 }
 
 Positions FaceModel::Evaluate(const Activations& activations) const {
   const int n = kNumUnits;
-  std::vector<double> a(n, 0.0), r(n, 0.0);
-  const std::vector<int>& units = SetUnits(set_);
-  for (int k = 0; k < static_cast<int>(units.size()) && k < activations.size();
-       ++k) {
-    a[units[k]] = Clamp(activations(k), 0, 1);
-  }
+  std::vector<double> a = ModelActivations(activations, set_), r(n, 0.0);
   LimitMouthLoad(a);
   for (int k = 0; k < n; ++k) {
     r[k] = a[k] == 0 ? 0 : std::pow(a[k], response_.gamma[k]);
