@@ -654,6 +654,25 @@ FitFeatures OpeningFeatures(const Openings& tmpl, const Openings& target,
   return f;
 }
 
+// The template's vertices off its visible skin (`skin`, #Vtemplate, empty:
+// all visible) on a part that has visible skin: an inner mouth behind
+// closed lips, a socket. Closed parts of their own (eyeballs, teeth) are not
+// among them. #Vtemplate flags, all false on a face mask.
+std::vector<bool> HiddenSkinSide(const Mesh& template_neutral,
+                                 const std::vector<bool>& skin) {
+  const int n = template_neutral.num_vertices();
+  std::vector<bool> hidden(n, false);
+  if (skin.empty()) return hidden;
+  int parts = 0;
+  const std::vector<int> part =
+      ConnectedComponents(n, template_neutral.faces, &parts);
+  std::vector<bool> has_skin(parts, false);
+  for (int v = 0; v < n; ++v)
+    if (skin[v]) has_skin[part[v]] = true;
+  for (int v = 0; v < n; ++v) hidden[v] = !skin[v] && has_skin[part[v]];
+  return hidden;
+}
+
 double Smoothstep(double x, double full, double zero) {
   if (x <= full) return 1.0;
   if (x >= zero) return 0.0;
@@ -926,7 +945,22 @@ absl::StatusOr<Correspondence> RegisterAsDelivered(
       s.openings_missing = s.openings_missing || !o.found();
     features = OpeningFeatures(template_openings, target_openings,
                                template_neutral.positions, aligned);
+    features.template_free =
+        HiddenSkinSide(template_neutral, template_openings.skin);
   }
+  // Template triangles a target vertex of the visible skin may take: those
+  // of the template's visible skin, when the template has a hidden side (an
+  // inner mouth; not its eyeballs or teeth either); every triangle of a
+  // face mask.
+  bool any_hidden = false;
+  for (bool h : features.template_free) any_hidden = any_hidden || h;
+  const std::vector<bool>& template_skin = s.template_openings.skin;
+  auto on_visible_skin = [&](int t) {
+    if (!any_hidden) return true;
+    for (int k = 0; k < 3; ++k)
+      if (!template_skin[c.template_triangles(t, k)]) return false;
+    return true;
+  };
 
   Positions fitted_template;
   if (options.fit) {
@@ -962,15 +996,18 @@ absl::StatusOr<Correspondence> RegisterAsDelivered(
   }
   const Positions& corners =
       options.fit ? fitted_template : template_neutral.positions;
-  // Per side label, the template's triangles off the opposite side.
+  // Per side label, the template's triangles off the opposite side (and off
+  // its hidden side); label 0 (away from the openings) gets those off the
+  // hidden side when there is one. A target vertex off the visible skin and
+  // away from the openings searches the whole template.
   int max_side = 0;
   for (int l : features.target_side) max_side = std::max(max_side, l);
   std::vector<TriangleAabbTree> side_trees(max_side + 1);
   std::vector<std::vector<int>> side_triangle(max_side + 1);
-  for (int l = 1; l <= max_side; ++l) {
-    const int opposite = OppositeSide(l);
+  for (int l = any_hidden ? 0 : 1; l <= max_side; ++l) {
+    const int opposite = l == 0 ? -1 : OppositeSide(l);
     for (int t = 0; t < c.template_triangles.rows(); ++t) {
-      bool off = true;
+      bool off = on_visible_skin(t);
       for (int k = 0; k < 3 && off; ++k)
         off = features.template_side[c.template_triangles(t, k)] != opposite;
       if (off) side_triangle[l].push_back(t);
@@ -984,8 +1021,10 @@ absl::StatusOr<Correspondence> RegisterAsDelivered(
   ParallelFor(0, n, [&](int i) {
     const Eigen::Vector3d p = aligned.row(i).transpose();
     const int side = features.target_side.empty() ? 0 : features.target_side[i];
+    const bool skin_vertex = !target_skin.empty() && target_skin[i];
     TriangleAabbTree::Hit hit;
-    if (side > 0 && side_trees[side].num_triangles() > 0) {
+    if ((side > 0 || (any_hidden && skin_vertex)) &&
+        side_trees[side].num_triangles() > 0) {
       hit = side_trees[side].Closest(inward.row(i).transpose());
       hit.triangle = side_triangle[side][hit.triangle];
     } else {

@@ -164,7 +164,11 @@ struct CorrespondenceOptions {
   // target's, and no closest point (in the fit or in the correspondence)
   // crosses a matched opening: a vertex on one side of it takes its point on
   // the same side. An opening the target lacks falls back to closest points
-  // there, with a warning in the summary.
+  // there, with a warning in the summary. On a template with a hidden side
+  // (a whole head whose lips meet over an inner mouth: Openings::skin) the
+  // target's visible skin takes its points on the template's visible skin
+  // only, and the fit leaves the hidden side to its smoothness term
+  // (FitFeatures::template_free), so no lip lands on the inner mouth.
   bool openings = true;
   OpeningOptions opening;
   // With the openings search: around each matched eye, displacements across

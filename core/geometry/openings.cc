@@ -252,6 +252,103 @@ Opening FrontEdges(const Positions& p, const Opening& o, int k,
   return out;
 }
 
+// The visible skin of a mesh (`p` #V by 3 mm, `faces`): faces of the used
+// parts (`use`, #V flags, empty: all) whose corners all see out along their
+// normal, the largest connected piece of them. A corner is hidden when its
+// normal ray (OpeningOptions::ray_length_mm) meets a used part or a closed
+// part (no border: an eyeball, a tooth); open sheets (lashes, tear films) do
+// not hide skin. With `borders_visible` a vertex on the mesh's border counts
+// as seeing out (a face mask's lip and lid edges, whose rays may graze the
+// facing lip). `skin` gets #V flags of the piece's corners.
+PolygonFaces VisibleSkin(const Positions& p, const PolygonFaces& faces,
+                         const std::vector<bool>& use, bool borders_visible,
+                         const OpeningOptions& options,
+                         std::vector<bool>* skin_flags) {
+  const int n = static_cast<int>(p.rows());
+  auto used = [&](int v) { return use.empty() || use[v]; };
+  int num_parts = 0;
+  const std::vector<int> part = ConnectedComponents(n, faces, &num_parts);
+  const EdgeList edges = Edges(faces);
+  std::vector<bool> open_part(num_parts, false), on_border(n, false);
+  for (size_t e = 0; e < edges.edges.size(); ++e) {
+    if (edges.uses[e] != 1) continue;
+    open_part[part[edges.edges[e].first]] = true;
+    on_border[edges.edges[e].first] = on_border[edges.edges[e].second] = true;
+  }
+  std::vector<int> face_of_triangle;
+  const Triangles triangles = Triangulate(faces, &face_of_triangle);
+  Triangles occluders(triangles.rows(), 3);
+  int count = 0;
+  for (int t = 0; t < triangles.rows(); ++t) {
+    const int v = triangles(t, 0);
+    if (used(v) || !open_part[part[v]])
+      occluders.row(count++) = triangles.row(t);
+  }
+  occluders.conservativeResize(count, 3);
+  TriangleAabbTree tree;
+  tree.Build(p, occluders);
+  const Positions normals = VertexNormals(p, triangles);
+  std::vector<char> visible(n, 0);
+  ParallelFor(0, n, [&](int v) {
+    if (!used(v)) return;
+    if (borders_visible && on_border[v]) {
+      visible[v] = 1;
+      return;
+    }
+    const Eigen::Vector3d nv = normals.row(v).transpose();
+    if (nv.squaredNorm() == 0) return;
+    const Eigen::Vector3d origin = p.row(v).transpose() + 0.02 * nv;
+    visible[v] = !tree.RayHits(origin, nv, options.ray_length_mm);
+  });
+  PolygonFaces skin;
+  for (int f = 0; f < faces.num_faces(); ++f) {
+    const int32_t* c = faces.face(f);
+    bool all = true;
+    for (int i = 0; i < faces.arity(f) && all; ++i)
+      all = used(c[i]) && visible[c[i]];
+    if (all) skin.Add(c, faces.arity(f));
+  }
+  int pieces = 0;
+  const std::vector<int> piece = ConnectedComponents(n, skin, &pieces);
+  std::vector<int> piece_faces(pieces, 0);
+  for (int f = 0; f < skin.num_faces(); ++f)
+    ++piece_faces[piece[skin.face(f)[0]]];
+  PolygonFaces main_skin;
+  skin_flags->assign(n, false);
+  if (pieces == 0) return main_skin;
+  const int largest = static_cast<int>(
+      std::max_element(piece_faces.begin(), piece_faces.end()) -
+      piece_faces.begin());
+  for (int f = 0; f < skin.num_faces(); ++f)
+    if (piece[skin.face(f)[0]] == largest)
+      main_skin.Add(skin.face(f), skin.arity(f));
+  for (int32_t v : main_skin.corners) (*skin_flags)[v] = true;
+  return main_skin;
+}
+
+// The mesh's border edges (vertex pairs, smaller first).
+std::set<std::pair<int, int>> MeshBorder(const PolygonFaces& faces) {
+  const EdgeList edges = Edges(faces);
+  std::set<std::pair<int, int>> border;
+  for (size_t e = 0; e < edges.edges.size(); ++e)
+    if (edges.uses[e] == 1) border.insert(edges.edges[e]);
+  return border;
+}
+
+// A loop of the visible skin is a border loop of the mesh when at least
+// half its edges are on the mesh's border, else a contact line.
+OpeningSource SourceOf(const std::vector<int>& loop,
+                       const std::set<std::pair<int, int>>& mesh_border) {
+  int on_border = 0;
+  for (size_t i = 0; i < loop.size(); ++i) {
+    const int a = loop[i], b = loop[(i + 1) % loop.size()];
+    on_border += mesh_border.count({std::min(a, b), std::max(a, b)});
+  }
+  return 2 * on_border >= static_cast<int>(loop.size())
+             ? OpeningSource::kBorderLoop
+             : OpeningSource::kContactLine;
+}
+
 }  // namespace
 
 absl::StatusOr<Openings> FindTemplateOpenings(const Mesh& template_neutral,
@@ -262,10 +359,14 @@ absl::StatusOr<Openings> FindTemplateOpenings(const Mesh& template_neutral,
         absl::StrCat("template neutral: ", s.message()));
   }
   const Positions& p = template_neutral.positions;
-  std::vector<std::vector<int>> loops = BorderLoops(template_neutral.faces);
   Openings out;
   out.side.assign(template_neutral.num_vertices(), 0);
+  const std::vector<std::vector<int>> loops =
+      BorderLoops(VisibleSkin(p, template_neutral.faces, {},
+                              /*borders_visible=*/true, options, &out.skin));
   if (loops.size() < 2) return out;
+  const std::set<std::pair<int, int>> mesh_border =
+      MeshBorder(template_neutral.faces);
   std::vector<LoopShape> shapes;
   for (const auto& l : loops) shapes.push_back(ShapeOf(p, l));
   int outer = 0;
@@ -288,7 +389,7 @@ absl::StatusOr<Openings> FindTemplateOpenings(const Mesh& template_neutral,
   std::vector<double> radius;
   for (size_t c = 0; c < chosen.size(); ++c) {
     Opening o;
-    o.source = OpeningSource::kBorderLoop;
+    o.source = SourceOf(loops[chosen[c]], mesh_border);
     o.kind = c == 0                              ? OpeningKind::kMouth
              : shapes[chosen[c]].centroid[0] > 0 ? OpeningKind::kLeftEye
                                                  : OpeningKind::kRightEye;
@@ -333,66 +434,12 @@ absl::StatusOr<Openings> FindTargetOpenings(const Openings& template_openings,
   }
   if (template_openings.openings.empty()) return out;
   auto used = [&](int v) { return use.empty() || use[v]; };
-
-  // Occluders: the used parts themselves and every closed part (no border:
-  // an eyeball, a tooth). Open sheets (lashes, tear films) do not hide skin.
-  int num_parts = 0;
-  const std::vector<int> part = ConnectedComponents(n, faces, &num_parts);
-  const EdgeList edges = Edges(faces);
-  std::vector<bool> open_part(num_parts, false);
-  for (size_t e = 0; e < edges.edges.size(); ++e)
-    if (edges.uses[e] == 1) open_part[part[edges.edges[e].first]] = true;
-  std::vector<int> face_of_triangle;
-  const Triangles triangles = Triangulate(faces, &face_of_triangle);
-  Triangles occluders(triangles.rows(), 3);
-  int count = 0;
-  for (int t = 0; t < triangles.rows(); ++t) {
-    const int v = triangles(t, 0);
-    if (used(v) || !open_part[part[v]])
-      occluders.row(count++) = triangles.row(t);
-  }
-  occluders.conservativeResize(count, 3);
-  TriangleAabbTree tree;
-  tree.Build(aligned, occluders);
-  const Positions normals = VertexNormals(aligned, triangles);
-  std::vector<char> visible(n, 0);
-  ParallelFor(0, n, [&](int v) {
-    if (!used(v)) return;
-    const Eigen::Vector3d nv = normals.row(v).transpose();
-    if (nv.squaredNorm() == 0) return;
-    const Eigen::Vector3d origin = aligned.row(v).transpose() + 0.02 * nv;
-    visible[v] = !tree.RayHits(origin, nv, options.ray_length_mm);
-  });
-  // The visible skin: faces of used parts with every corner visible, the
-  // largest connected piece of them.
-  PolygonFaces skin;
-  for (int f = 0; f < faces.num_faces(); ++f) {
-    const int32_t* c = faces.face(f);
-    bool all = true;
-    for (int i = 0; i < faces.arity(f) && all; ++i)
-      all = used(c[i]) && visible[c[i]];
-    if (all) skin.Add(c, faces.arity(f));
-  }
-  int pieces = 0;
-  const std::vector<int> piece = ConnectedComponents(n, skin, &pieces);
-  std::vector<int> piece_faces(pieces, 0);
-  for (int f = 0; f < skin.num_faces(); ++f)
-    ++piece_faces[piece[skin.face(f)[0]]];
-  const int largest = static_cast<int>(
-      std::max_element(piece_faces.begin(), piece_faces.end()) -
-      piece_faces.begin());
-  PolygonFaces main_skin;
-  for (int f = 0; f < skin.num_faces(); ++f)
-    if (piece[skin.face(f)[0]] == largest)
-      main_skin.Add(skin.face(f), skin.arity(f));
-  out.skin.assign(n, false);
-  for (int32_t v : main_skin.corners) out.skin[v] = true;
+  const PolygonFaces main_skin = VisibleSkin(
+      aligned, faces, use, /*borders_visible=*/false, options, &out.skin);
   std::vector<std::vector<int>> loops = BorderLoops(main_skin);
   std::vector<LoopShape> shapes;
   for (const auto& l : loops) shapes.push_back(ShapeOf(aligned, l));
-  std::set<std::pair<int, int>> mesh_border;
-  for (size_t e = 0; e < edges.edges.size(); ++e)
-    if (edges.uses[e] == 1) mesh_border.insert(edges.edges[e]);
+  const std::set<std::pair<int, int>> mesh_border = MeshBorder(faces);
 
   std::vector<bool> taken(loops.size(), false);
   std::vector<double> radius, widths;
@@ -420,14 +467,7 @@ absl::StatusOr<Openings> FindTargetOpenings(const Openings& template_openings,
     taken[best] = true;
     Opening& o = out.openings[k];
     const std::vector<int>& loop = loops[best];
-    int on_border = 0;
-    for (size_t i = 0; i < loop.size(); ++i) {
-      const int a = loop[i], b = loop[(i + 1) % loop.size()];
-      on_border += mesh_border.count({std::min(a, b), std::max(a, b)});
-    }
-    o.source = 2 * on_border >= static_cast<int>(loop.size())
-                   ? OpeningSource::kBorderLoop
-                   : OpeningSource::kContactLine;
+    o.source = SourceOf(loop, mesh_border);
     SplitLoop(aligned, loop, &o);
   }
   PolygonFaces used_faces;

@@ -73,9 +73,10 @@ struct Openings {
   const Opening& FrontEdge(size_t k) const {
     return k < margins.size() ? margins[k] : openings[k];
   }
-  // Target only (FindTargetOpenings): #V flags of the visible skin, the
-  // largest connected piece of faces whose corners' normal rays escape;
-  // empty on the template and when the template has no openings.
+  // #V flags of the visible skin, the largest connected piece of faces
+  // whose corners' normal rays escape (on the template its border vertices
+  // count as escaping: a face mask's lip and lid edges); empty when the
+  // template has no openings.
   std::vector<bool> skin;
 };
 
@@ -101,11 +102,13 @@ struct OpeningOptions {
   absl::Status Validate() const;
 };
 
-// The template's openings: its border loops other than the longest (the
-// mask's edge). The lowest is the mouth; of the others the two widest are
-// the eyes, named by the side of x they lie on. positions: template
-// millimetres, face along +z, up +y. A template without inner loops has
-// none (not an error).
+// The template's openings: the loops bounding its visible skin (see
+// Openings::skin) other than the longest (a mask's edge, a neck's cut):
+// border loops of a face mask, the lip contact line of a whole head whose
+// lips meet over an inner mouth, the lid lines over its eyeballs. The lowest
+// is the mouth; of the others the two widest are the eyes, named by the side
+// of x they lie on. positions: template millimetres, face along +z, up +y.
+// A template without inner loops has none (not an error).
 absl::StatusOr<Openings> FindTemplateOpenings(
     const Mesh& template_neutral, const OpeningOptions& options = {});
 

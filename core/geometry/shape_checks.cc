@@ -173,10 +173,13 @@ absl::StatusOr<ShapeCheckSummary> CheckShapes(
   const Openings& go = registration.target_openings;
   const Positions& t0 = template_rig.neutral.positions;
   const Positions g0 = c.target_to_template.Apply(target_rig.neutral.positions);
-  const Triangles t_tri = Triangulate(template_rig.neutral.faces);
+  // Flips and stretch on each mesh's visible skin (a whole-head template's
+  // inner mouth stretches as the lips part; a face mask is all skin).
+  const Triangles t_tri =
+      SkinTriangles(Triangulate(template_rig.neutral.faces), to.skin);
   const Triangles g_tri =
       SkinTriangles(Triangulate(target_rig.neutral.faces), go.skin);
-  const EdgeList t_edges = Edges(template_rig.neutral.faces);
+  const EdgeList t_edges = SkinEdges(template_rig.neutral.faces, to.skin);
   const EdgeList g_edges = SkinEdges(target_rig.neutral.faces, go.skin);
   const double cos_limit = std::cos(options.flip_degrees * M_PI / 180.0);
   for (const Blendshape& shape : target_rig.shapes) {

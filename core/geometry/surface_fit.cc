@@ -109,10 +109,13 @@ absl::StatusOr<Positions> FitTemplateToSurface(
       (!f.target_side.empty() &&
        static_cast<Eigen::Index>(f.target_side.size()) !=
            target_positions.rows()) ||
-      f.template_side.empty() != f.target_side.empty()) {
+      f.template_side.empty() != f.target_side.empty() ||
+      (!f.template_free.empty() &&
+       static_cast<int>(f.template_free.size()) != n)) {
     return absl::InvalidArgumentError(
         "template fit: features of the wrong size (one target point per "
-        "template vertex; side labels for every vertex of both or neither)");
+        "template vertex; side labels for every vertex of both or neither; "
+        "free flags for every template vertex or none)");
   }
   std::vector<int> held(n, -1);  // index into f.template_vertices
   for (size_t k = 0; k < f.template_vertices.size(); ++k) {
@@ -219,10 +222,18 @@ absl::StatusOr<Positions> FitTemplateToSurface(
     });
   };
 
+  auto is_free = [&](int v) {
+    return !f.template_free.empty() && f.template_free[v];
+  };
   auto mean_distance = [&]() {
     double sum = 0;
-    for (const Pull& p : pulls) sum += p.distance;
-    return n > 0 ? sum / n : 0.0;
+    int count = 0;
+    for (int v = 0; v < n; ++v) {
+      if (is_free(v)) continue;
+      sum += pulls[v].distance;
+      ++count;
+    }
+    return count > 0 ? sum / count : 0.0;
   };
 
   for (size_t stage = 0; stage < options.stiffness.size(); ++stage) {
@@ -236,13 +247,18 @@ absl::StatusOr<Positions> FitTemplateToSurface(
       // lines counts.
       Eigen::VectorXd weight = Eigen::VectorXd::Zero(n);
       int agreeing = 0;
-      for (int v = 0; v < n; ++v)
+      int pulled = 0;
+      for (int v = 0; v < n; ++v) {
+        if (is_free(v)) continue;
+        ++pulled;
         agreeing +=
             !pulls[v].border &&
             normals.row(v).dot(pulls[v].normal.transpose()) >= cos_limit;
-      const bool signed_normals = agreeing >= n / 3;
+      }
+      const bool signed_normals = agreeing >= pulled / 3;
       std::vector<double> kept;
       for (int v = 0; v < n; ++v) {
+        if (is_free(v)) continue;
         double dot = normals.row(v).dot(pulls[v].normal.transpose());
         if (!signed_normals) dot = std::abs(dot);
         if (pulls[v].border || dot >= cos_limit ||
@@ -290,7 +306,7 @@ absl::StatusOr<Positions> FitTemplateToSurface(
   for (int v = 0; v < n; ++v) {
     if (held[v] >= 0) {
       ++summary_out.feature_pairs;
-    } else {
+    } else if (!is_free(v)) {
       summary_out.border_pairs += pulls[v].border;
     }
   }

@@ -66,6 +66,12 @@ struct FitFeatures {
   // takes its closest point only on target triangles none of whose corners
   // is labelled OppositeSide(l).
   std::vector<int> template_side, target_side;
+  // #Vtemplate flags, or empty for none: template vertices that take no
+  // closest-point pull (an inner mouth behind closed lips, which would
+  // otherwise be drawn onto the target's lips): they move with the surface
+  // around them through the smoothness term, and the summary's mean
+  // distances leave them out.
+  std::vector<bool> template_free;
 };
 
 struct FitSummary {

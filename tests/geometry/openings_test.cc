@@ -13,6 +13,7 @@
 #include "core/geometry/shape_checks.h"
 #include "core/io/mesh_io.h"
 #include "core/synth/face_model.h"
+#include "core/synth/production_head.h"
 #include "core/synth/tessellation.h"
 #include "core/synth/world.h"
 #include "tests/geometry/shared_heads.h"
@@ -29,6 +30,7 @@ using ::nfdt::testing::ReadSharedMesh;
 using ::nfdt::testing::RegisteredChecks;
 using ::nfdt::testing::Sphere;
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 // The border loop through `seed` as border half-edges in face order (a -> b
 // with b following a in a face).
@@ -424,6 +426,131 @@ TEST(OpeningsTest, TwoProductionHeadsOfTheWorldOpenTheirLipsAndCloseTheirLids) {
     }
   }
   EXPECT_EQ(heads, 2);
+}
+
+// A seed-1 whole-head world with the core units, its template and 8 people
+// (2 held out, their production heads in the eval set), no captures.
+synth::World WholeHeadWorld() {
+  synth::WorldOptions o;
+  o.whole_head = true;
+  o.units = synth::UnitSet::kCore;
+  o.subjects = 8;
+  o.heldout = 2;
+  o.expressions = 0;
+  o.sequences = 0;
+  return synth::World(o);
+}
+
+// A whole-head template (the world's, WorldOptions::whole_head): its lips
+// meet over an inner mouth, so its mouth is no border loop but the line
+// where its visible skin turns inward. It is found there: a contact line on
+// the face's own lip edges (upper on the upper lip), the inner mouth off
+// the visible skin, and both eyes (their lids' border loops over the
+// eyeballs).
+TEST(OpeningsTest, AWholeHeadTemplatesMouthIsItsLipContactLine) {
+  const synth::World world = WholeHeadWorld();
+  const Rig rig = world.TemplateRig();
+  ASSERT_OK_AND_ASSIGN(const synth::ProductionHead head,
+                       synth::ProductionHead::Build(
+                           world.regular(), world.template_model().neutral(),
+                           {/*joined_skin=*/true, /*triangles=*/true}));
+  ASSERT_EQ(head.neutral().num_vertices(), rig.neutral.num_vertices());
+  ASSERT_OK_AND_ASSIGN(Openings t, FindTemplateOpenings(rig.neutral));
+  ASSERT_EQ(t.openings.size(), 3u);
+  const Opening& mouth = t.openings[0];
+  EXPECT_EQ(mouth.kind, OpeningKind::kMouth);
+  EXPECT_EQ(mouth.source, OpeningSource::kContactLine);
+  std::set<OpeningKind> eyes = {t.openings[1].kind, t.openings[2].kind};
+  EXPECT_EQ(eyes, (std::set<OpeningKind>{OpeningKind::kLeftEye,
+                                         OpeningKind::kRightEye}));
+  // A face vertex's lip: +1 above the mouth's cut (or on its upper edge),
+  // -1 below; 0 off the lips' rows (farther than 0.05 from the cut in v).
+  const int face = head.face_vertices();
+  auto lip = [&](int v) {
+    const synth::SurfaceSample& x = world.regular().samples[v];
+    const double dv = x.v - synth::DomainCuts::kMouthV;
+    if (std::abs(dv) > 0.05) return 0;
+    if (dv == 0) return x.side;
+    return dv > 0 ? 1 : -1;
+  };
+  for (int s = 0; s < 2; ++s) {
+    const std::vector<int>& line = s == 0 ? mouth.upper : mouth.lower;
+    int on_its_lip = 0;
+    for (size_t i = 1; i + 1 < line.size(); ++i) {
+      const int v = line[i];
+      on_its_lip += v < face && lip(v) == (s == 0 ? 1 : -1);
+    }
+    EXPECT_EQ(on_its_lip, static_cast<int>(line.size()) - 2)
+        << (s == 0 ? "upper" : "lower") << " lip";
+  }
+  ASSERT_EQ(t.skin.size(), static_cast<size_t>(rig.neutral.num_vertices()));
+  for (int v = face; v < face + head.inner_mouth_vertices(); ++v)
+    EXPECT_FALSE(t.skin[v]) << "inner mouth vertex " << v;
+  int face_skin = 0;
+  for (int v = 0; v < face; ++v) face_skin += t.skin[v];
+  EXPECT_GT(face_skin, 0.95 * face);
+}
+
+// The whole-head template registered onto heads of other topologies: two
+// held-out people of the world as production heads and, when present, the
+// ICT head. Delta transfer through the registration opens the lips by at
+// least 70% of the template's opening (jawOpen, mouthFunnel) and closes
+// each blink's lid by at least 80%, the lids crossing by no more than the
+// check's limit. The production heads flip no skin triangle; on the ICT
+// head the flips are printed, not bounded (jawOpen flips 6 on the lower
+// lip, each blink 1: core/geometry/README.md).
+std::vector<ShapeCheck> WholeHeadChecks(const Mesh& target) {
+  const synth::World world = WholeHeadWorld();
+  return RegisteredChecks(
+      world.TemplateRig(), target,
+      {"jawOpen", "mouthFunnel", "eyeBlink_L", "eyeBlink_R"},
+      CorrespondenceOptions());
+}
+
+void ExpectOpensAndCloses(const std::vector<ShapeCheck>& checks,
+                          bool no_flips) {
+  ASSERT_EQ(checks.size(), 4u);
+  for (const ShapeCheck& s : checks) {
+    if (no_flips) EXPECT_EQ(s.flipped_target, 0) << s.BriefReport();
+    // mouthFunnel parts the template's closed lips by 2.8 mm, under the
+    // opening shapes' 5% of the mouth's width: measured, not checked.
+    if (s.name == "jawOpen") EXPECT_TRUE(s.lips_checked) << s.name;
+    if (s.name == "jawOpen" || s.name == "mouthFunnel") {
+      ASSERT_TRUE(s.lips_measured) << s.name;
+      EXPECT_GE(s.lip_opening_ratio, 0.7) << s.name;
+    }
+    int closing = 0;
+    for (int e = 0; e < 2; ++e) {
+      if (!s.lids_checked[e]) continue;
+      ++closing;
+      ASSERT_TRUE(s.lids_measured[e]) << s.name;
+      EXPECT_GE(s.lid_closure_target[e], 0.8) << s.name;
+    }
+    EXPECT_THAT(s.BriefReport(), Not(HasSubstr("lids cross")));
+    if (s.name.rfind("eyeBlink", 0) == 0) EXPECT_EQ(closing, 1) << s.name;
+  }
+}
+
+TEST(OpeningsTest, AWholeHeadTemplateRegistersOntoTwoProductionHeads) {
+  const synth::World world = WholeHeadWorld();
+  int heads = 0;
+  for (int c = 0; c < static_cast<int>(world.eval_cases().size()); ++c) {
+    if (!world.eval_cases()[c].production) continue;
+    ++heads;
+    ASSERT_OK_AND_ASSIGN(const synth::EvalCaseResult head,
+                         world.GenerateEvalCase(c));
+    std::printf("%s:\n", world.eval_cases()[c].name.c_str());
+    ExpectOpensAndCloses(WholeHeadChecks(head.target_neutral),
+                         /*no_flips=*/true);
+  }
+  EXPECT_EQ(heads, 2);
+}
+
+TEST(OpeningsTest, AWholeHeadTemplateRegistersOntoTheIctHead) {
+  const std::optional<Mesh> head =
+      ReadSharedMesh("ict-facekit/generic_neutral_mesh.obj");
+  if (!head) GTEST_SKIP() << "no ICT FaceKit head under ../shared/data";
+  ExpectOpensAndCloses(WholeHeadChecks(*head), /*no_flips=*/false);
 }
 
 // The template's eye stretched to open 1.8 times as high: with the lids'
