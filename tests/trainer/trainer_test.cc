@@ -498,6 +498,64 @@ TEST(TrainerTest, MirrorAugmentationTeachesTheOtherSide) {
 // A network that sees only positions draws smooth fields; the vertex table
 // holds one code per template vertex, so with it the held-out subject's
 // error must fall well below what the same network reaches without.
+// A template that moves at 4 of its 36 vertices (as a whole head moves at
+// its face): subsets of 6 vertices drawn 90% where the sample's template
+// side moves (vertex_subset_moving 0.9) put the training on what there is
+// to learn, and the held-out error ends lower than with uniform subsets of
+// the same size and budget. With the correction gate, as the recipe has it:
+// without, a network that trains on few still vertices adds noise on them
+// (this toy: 0.20 mm uniform, 0.21 half moving, 1.07 all moving; gated 0.17,
+// 0.17, 0.09). Out-of-range fractions are refused.
+TEST(TrainerTest, SubsetsDrawnWhereTheTemplateMovesLearnFaster) {
+  const Mesh tmpl = GridPatch(6, 10);
+  const std::vector<int> moving = {14, 15, 20, 21};
+  auto masked = [&](const Positions& p, double a) {
+    const Positions full = Field(p, a);
+    Positions d = Positions::Zero(p.rows(), 3);
+    for (int v : moving) d.row(v) = full.row(v);
+    return d;
+  };
+  const std::string data =
+      WriteDataset("moving_subset", tmpl, 4, 2, [&](int s, ShardData* shard) {
+        const double bump = 6 + 5 * s;
+        shard->subject_neutral = GridPatch(6, bump);
+        const Positions& s0 = shard->subject_neutral.positions;
+        for (int e = 0; e < 6; ++e) {
+          const double a = -5 + 2 * e;
+          shard->samples.push_back(
+              Expression(e, tmpl.positions + masked(tmpl.positions, a),
+                         s0 + masked(s0, a) * (bump / 10)));
+        }
+      });
+  auto train = [&](double fraction) {
+    TrainerOptions o = Learning(
+        data, fraction > 0 ? "moving_subset.nfdt" : "uniform_subset.nfdt");
+    o.epochs = 30;
+    o.batch_size = 3;
+    o.vertex_subset = 6;
+    o.vertex_subset_moving = fraction;
+    o.model.correction_gate_mm = 0.3;
+    absl::StatusOr<TrainerSummary> s = Train(o);
+    EXPECT_OK(s.status());
+    return s.ok() ? s->final_validation_error_mm : -1.0;
+  };
+  const double uniform = train(0);
+  const double weighted = train(0.9);
+  std::printf("held-out error: uniform subsets %.4f mm, 90%% moving %.4f mm\n",
+              uniform, weighted);
+  EXPECT_GT(weighted, 0);
+  EXPECT_LT(weighted, 0.8 * uniform);
+  TrainerOptions bad = Learning(data, "bad_subset.nfdt");
+  bad.vertex_subset = 6;
+  bad.vertex_subset_moving = 1.5;
+  EXPECT_THAT(Train(bad), StatusIs(absl::StatusCode::kInvalidArgument,
+                                   HasSubstr("vertex_subset_moving")));
+  bad.vertex_subset = 0;
+  bad.vertex_subset_moving = 0.5;
+  EXPECT_THAT(Train(bad), StatusIs(absl::StatusCode::kInvalidArgument,
+                                   HasSubstr("needs a vertex_subset")));
+}
+
 TEST(TrainerTest, VertexCodesLearnDetailOfOneVertex) {
   const Mesh tmpl = GridPatch(6, 10);
   std::mt19937_64 rng(11);

@@ -34,6 +34,10 @@ int RunTrain(const std::vector<std::string>& args) {
   flags.Int("batch", &o.batch_size, "samples per step");
   flags.Int("vertex-subset", &o.vertex_subset,
             "random vertices per training sample (0: all)");
+  flags.Double("vertex-subset-moving", &o.vertex_subset_moving,
+               "fraction of the vertex subset drawn in proportion to how far "
+               "the sample's template side moves there (a whole head is "
+               "mostly still), the rest uniformly (0: all uniform)");
   flags.Double("consensus-fraction", &o.consensus_fraction,
                "fraction of samples whose template side is the mean T* of "
                "their prompt over the training subjects (a database whose "

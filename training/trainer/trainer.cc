@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <memory>
 #include <numeric>
@@ -39,6 +40,10 @@ absl::Status TrainerOptions::Validate() const {
   if (samples_per_epoch < 0) return bad("samples_per_epoch must be >= 0");
   if (batch_size < 1) return bad("batch_size must be >= 1");
   if (vertex_subset < 0) return bad("vertex_subset must be >= 0");
+  if (!(vertex_subset_moving >= 0 && vertex_subset_moving <= 1))
+    return bad("vertex_subset_moving must be in [0, 1]");
+  if (vertex_subset_moving > 0 && vertex_subset == 0)
+    return bad("vertex_subset_moving needs a vertex_subset");
   if (!(consensus_fraction >= 0 && consensus_fraction <= 1))
     return bad("consensus_fraction must be in [0, 1]");
   if (!(mirror_fraction >= 0 && mirror_fraction <= 1))
@@ -316,6 +321,46 @@ std::vector<int> VertexSubset(int total, int count, std::mt19937_64& rng) {
   return all;
 }
 
+// TrainerOptions::vertex_subset_moving: `moving` of the `count` vertices
+// drawn without replacement with probability in proportion to `motion`
+// (#total, >= 0; keys log(u) / w, the largest win), the rest uniformly from
+// the others. Ascending indices.
+std::vector<int> MovingVertexSubset(const Eigen::VectorXf& motion, int count,
+                                    double moving, std::mt19937_64& rng) {
+  const int total = static_cast<int>(motion.size());
+  if (count <= 0 || count >= total) return VertexSubset(total, count, rng);
+  const int weighted = static_cast<int>(std::lround(moving * count));
+  std::uniform_real_distribution<double> unit(0, 1);
+  std::vector<std::pair<double, int>> keys;
+  keys.reserve(total);
+  for (int v = 0; v < total; ++v) {
+    const double u = std::max(unit(rng), 1e-300);
+    keys.push_back({motion[v] > 0 ? std::log(u) / motion[v]
+                                  : -std::numeric_limits<double>::infinity(),
+                    v});
+  }
+  std::partial_sort(keys.begin(), keys.begin() + weighted, keys.end(),
+                    [](const auto& a, const auto& b) { return a > b; });
+  std::vector<int> rest;
+  std::vector<int> out;
+  for (int i = 0; i < total; ++i) {
+    if (i < weighted &&
+        keys[i].first > -std::numeric_limits<double>::infinity())
+      out.push_back(keys[i].second);
+    else
+      rest.push_back(keys[i].second);
+  }
+  const int remaining = count - static_cast<int>(out.size());
+  for (int i = 0; i < remaining; ++i) {
+    std::uniform_int_distribution<int> pick(i,
+                                            static_cast<int>(rest.size()) - 1);
+    std::swap(rest[i], rest[pick(rng)]);
+    out.push_back(rest[i]);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 // Fits the identity prior (ModelConfig::identity_prior) on the training
 // split: each training subject one person, each training sample with the
 // template side the network trains on most (its prompt's consensus when
@@ -403,6 +448,7 @@ std::vector<std::pair<std::string, std::string>> ScheduleOptions(
       {"samples_per_epoch", absl::StrCat(o.samples_per_epoch)},
       {"batch_size", absl::StrCat(o.batch_size)},
       {"vertex_subset", absl::StrCat(o.vertex_subset)},
+      {"vertex_subset_moving", absl::StrCat(o.vertex_subset_moving)},
       {"consensus_fraction", absl::StrCat(o.consensus_fraction)},
       {"consensus_min_subjects", absl::StrCat(o.consensus_min_subjects)},
       {"mirror_fraction", absl::StrCat(o.mirror_fraction)},
@@ -749,8 +795,23 @@ absl::StatusOr<TrainerSummary> Train(const TrainerOptions& options_in) {
         const bool mirror = o.mirror_fraction > 0 &&
                             std::uniform_real_distribution<double>(0, 1)(rng) <
                                 o.mirror_fraction;
-        AddToBatch(o.model, t0, samples, order[i],
-                   VertexSubset(nv, o.vertex_subset, rng), &batch, consensus,
+        std::vector<int> subset;
+        if (o.vertex_subset_moving > 0) {
+          const Samples::Item& item = samples.items[order[i]];
+          const PositionsF& side = consensus && item.consensus >= 0
+                                       ? samples.consensus[item.consensus]
+                                       : item.template_expression;
+          Eigen::VectorXf motion = (side - t0).rowwise().norm();
+          if (mirror) {
+            const Eigen::VectorXf own = motion;
+            for (int v = 0; v < nv; ++v) motion[v] = own[mirror_map[v]];
+          }
+          subset = MovingVertexSubset(motion, o.vertex_subset,
+                                      o.vertex_subset_moving, rng);
+        } else {
+          subset = VertexSubset(nv, o.vertex_subset, rng);
+        }
+        AddToBatch(o.model, t0, samples, order[i], subset, &batch, consensus,
                    mirror ? &mirror_map : nullptr);
       }
       lr = LearningRate(o, step, total_steps);

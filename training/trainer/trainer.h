@@ -42,6 +42,13 @@ struct TrainerOptions {
   int samples_per_epoch = 0;  // training samples drawn per epoch (0: all)
   int batch_size = 8;
   int vertex_subset = 0;  // random vertices per sample (0: all)
+  // Fraction of each sample's vertex subset drawn with probability in
+  // proportion to how far its template side moves there (|T - T0| in mm,
+  // the side the sample trains with), without replacement; the rest of the
+  // subset uniformly from the other vertices. On a whole head most of the
+  // template is still, and a uniform subset puts about a third of its
+  // tokens on the face. 0: uniform (the random stream as without it).
+  double vertex_subset_moving = 0;
   // Fraction of training samples whose template side is their prompt's
   // consensus instead of their own T*: the mean T* over the training subjects'
   // static samples of the same name (a capture database whose people were
