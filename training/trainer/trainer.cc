@@ -448,7 +448,6 @@ std::vector<std::pair<std::string, std::string>> ScheduleOptions(
       {"samples_per_epoch", absl::StrCat(o.samples_per_epoch)},
       {"batch_size", absl::StrCat(o.batch_size)},
       {"vertex_subset", absl::StrCat(o.vertex_subset)},
-      {"vertex_subset_moving", absl::StrCat(o.vertex_subset_moving)},
       {"consensus_fraction", absl::StrCat(o.consensus_fraction)},
       {"consensus_min_subjects", absl::StrCat(o.consensus_min_subjects)},
       {"mirror_fraction", absl::StrCat(o.mirror_fraction)},
@@ -464,6 +463,9 @@ std::vector<std::pair<std::string, std::string>> ScheduleOptions(
   if (o.weight_average_decay > 0)
     options.push_back(
         {"weight_average_decay", absl::StrCat(o.weight_average_decay)});
+  if (o.vertex_subset_moving > 0)
+    options.push_back(
+        {"vertex_subset_moving", absl::StrCat(o.vertex_subset_moving)});
   if (o.model.identity_prior > 0)
     options.push_back(
         {"identity_prior_ridge_mm2", absl::StrCat(o.identity_prior_ridge_mm2)});
