@@ -42,11 +42,12 @@ absl::Status OpeningOptions::Validate() const {
   if (!(side_radius >= 0) || !(max_offset > 0) || !(min_width_ratio > 0) ||
       !(max_width_ratio >= min_width_ratio) || !(ray_length_mm > 0) ||
       !std::isfinite(max_width_ratio) || !std::isfinite(ray_length_mm) ||
-      !(margin_radius >= 0) || !std::isfinite(margin_radius)) {
+      !(margin_radius >= 0) || !std::isfinite(margin_radius) ||
+      !(template_front_tilt >= 0) || !std::isfinite(template_front_tilt)) {
     return absl::InvalidArgumentError(
         "openings: need side_radius >= 0, max_offset > 0, 0 < "
-        "min_width_ratio <= max_width_ratio, ray_length_mm > 0 (finite) and "
-        "margin_radius >= 0 (finite)");
+        "min_width_ratio <= max_width_ratio, ray_length_mm > 0 (finite), "
+        "margin_radius >= 0 (finite) and template_front_tilt >= 0 (finite)");
   }
   return absl::OkStatus();
 }
@@ -259,10 +260,13 @@ Opening FrontEdges(const Positions& p, const Opening& o, int k,
 // part (no border: an eyeball, a tooth); open sheets (lashes, tear films) do
 // not hide skin. With `borders_visible` a vertex on the mesh's border counts
 // as seeing out (a face mask's lip and lid edges, whose rays may graze the
-// facing lip). `skin` gets #V flags of the piece's corners.
+// facing lip). With `front_tilt` > 0 a vertex whose normal ray is stopped
+// also sees out when a second ray, its normal plus front_tilt times the
+// front (+z), escapes (OpeningOptions::template_front_tilt). `skin` gets #V
+// flags of the piece's corners.
 PolygonFaces VisibleSkin(const Positions& p, const PolygonFaces& faces,
                          const std::vector<bool>& use, bool borders_visible,
-                         const OpeningOptions& options,
+                         double front_tilt, const OpeningOptions& options,
                          std::vector<bool>* skin_flags) {
   const int n = static_cast<int>(p.rows());
   auto used = [&](int v) { return use.empty() || use[v]; };
@@ -299,6 +303,13 @@ PolygonFaces VisibleSkin(const Positions& p, const PolygonFaces& faces,
     if (nv.squaredNorm() == 0) return;
     const Eigen::Vector3d origin = p.row(v).transpose() + 0.02 * nv;
     visible[v] = !tree.RayHits(origin, nv, options.ray_length_mm);
+    if (!visible[v] && front_tilt > 0) {
+      const Eigen::Vector3d d =
+          nv.normalized() + front_tilt * Eigen::Vector3d::UnitZ();
+      if (d.squaredNorm() > 1e-6)
+        visible[v] =
+            !tree.RayHits(origin, d.normalized(), options.ray_length_mm);
+    }
   });
   PolygonFaces skin;
   for (int f = 0; f < faces.num_faces(); ++f) {
@@ -363,7 +374,8 @@ absl::StatusOr<Openings> FindTemplateOpenings(const Mesh& template_neutral,
   out.side.assign(template_neutral.num_vertices(), 0);
   const std::vector<std::vector<int>> loops =
       BorderLoops(VisibleSkin(p, template_neutral.faces, {},
-                              /*borders_visible=*/true, options, &out.skin));
+                              /*borders_visible=*/true,
+                              options.template_front_tilt, options, &out.skin));
   if (loops.size() < 2) return out;
   const std::set<std::pair<int, int>> mesh_border =
       MeshBorder(template_neutral.faces);
@@ -434,8 +446,9 @@ absl::StatusOr<Openings> FindTargetOpenings(const Openings& template_openings,
   }
   if (template_openings.openings.empty()) return out;
   auto used = [&](int v) { return use.empty() || use[v]; };
-  const PolygonFaces main_skin = VisibleSkin(
-      aligned, faces, use, /*borders_visible=*/false, options, &out.skin);
+  const PolygonFaces main_skin =
+      VisibleSkin(aligned, faces, use, /*borders_visible=*/false,
+                  /*front_tilt=*/0, options, &out.skin);
   std::vector<std::vector<int>> loops = BorderLoops(main_skin);
   std::vector<LoopShape> shapes;
   for (const auto& l : loops) shapes.push_back(ShapeOf(aligned, l));

@@ -99,6 +99,12 @@ struct OpeningOptions {
   // Front edges (Openings::margins) are searched this fraction of the
   // template opening's width from the line, along the surface.
   double margin_radius = 0.2;
+  // On the template, a vertex whose normal ray is stopped still sees out
+  // when the ray along its normal plus this times the front (+z) escapes: a
+  // whole head's lips, 0.2 mm apart, have edges whose normals face each
+  // other, and the contact line should run along both edges, not a row
+  // behind the lower one. 0: the normal rays alone (as on targets).
+  double template_front_tilt = 1.0;
   absl::Status Validate() const;
 };
 

@@ -444,7 +444,7 @@ synth::World WholeHeadWorld() {
 // A whole-head template (the world's, WorldOptions::whole_head): its lips
 // meet over an inner mouth, so its mouth is no border loop but the line
 // where its visible skin turns inward. It is found there: a contact line on
-// the face's own lip edges (upper on the upper lip), the inner mouth off
+// the face's own lip edges (upper on the upper lip's), the inner mouth off
 // the visible skin, and both eyes (their lids' border loops over the
 // eyeballs).
 TEST(OpeningsTest, AWholeHeadTemplatesMouthIsItsLipContactLine) {
@@ -463,22 +463,19 @@ TEST(OpeningsTest, AWholeHeadTemplatesMouthIsItsLipContactLine) {
   std::set<OpeningKind> eyes = {t.openings[1].kind, t.openings[2].kind};
   EXPECT_EQ(eyes, (std::set<OpeningKind>{OpeningKind::kLeftEye,
                                          OpeningKind::kRightEye}));
-  // A face vertex's lip: +1 above the mouth's cut (or on its upper edge),
-  // -1 below; 0 off the lips' rows (farther than 0.05 from the cut in v).
+  // Every line vertex between the corners is on its own lip's edge (the
+  // face's mouth cut), not a row behind it: the lower lip's edge faces the
+  // upper lip 0.2 mm away, and is found by the ray tilted to the front
+  // (OpeningOptions::template_front_tilt; with the normal rays alone the
+  // lower line runs one row below the edge across the middle).
   const int face = head.face_vertices();
-  auto lip = [&](int v) {
-    const synth::SurfaceSample& x = world.regular().samples[v];
-    const double dv = x.v - synth::DomainCuts::kMouthV;
-    if (std::abs(dv) > 0.05) return 0;
-    if (dv == 0) return x.side;
-    return dv > 0 ? 1 : -1;
-  };
   for (int s = 0; s < 2; ++s) {
     const std::vector<int>& line = s == 0 ? mouth.upper : mouth.lower;
     int on_its_lip = 0;
     for (size_t i = 1; i + 1 < line.size(); ++i) {
       const int v = line[i];
-      on_its_lip += v < face && lip(v) == (s == 0 ? 1 : -1);
+      on_its_lip += v < face &&
+                    MouthSide(world.regular().samples[v]) == (s == 0 ? 1 : -1);
     }
     EXPECT_EQ(on_its_lip, static_cast<int>(line.size()) - 2)
         << (s == 0 ? "upper" : "lower") << " lip";
@@ -496,9 +493,8 @@ TEST(OpeningsTest, AWholeHeadTemplatesMouthIsItsLipContactLine) {
 // ICT head. Delta transfer through the registration opens the lips by at
 // least 70% of the template's opening (jawOpen, mouthFunnel) and closes
 // each blink's lid by at least 80%, the lids crossing by no more than the
-// check's limit. The production heads flip no skin triangle; on the ICT
-// head the flips are printed, not bounded (jawOpen flips 6 on the lower
-// lip, each blink 1: core/geometry/README.md).
+// check's limit, and no skin triangle flips; on the ICT head each blink
+// flips one triangle (printed, not bounded: core/geometry/README.md).
 std::vector<ShapeCheck> WholeHeadChecks(const Mesh& target) {
   const synth::World world = WholeHeadWorld();
   return RegisteredChecks(
@@ -508,10 +504,11 @@ std::vector<ShapeCheck> WholeHeadChecks(const Mesh& target) {
 }
 
 void ExpectOpensAndCloses(const std::vector<ShapeCheck>& checks,
-                          bool no_flips) {
+                          bool lids_may_flip) {
   ASSERT_EQ(checks.size(), 4u);
   for (const ShapeCheck& s : checks) {
-    if (no_flips) EXPECT_EQ(s.flipped_target, 0) << s.BriefReport();
+    if (!lids_may_flip || s.name.rfind("eyeBlink", 0) != 0)
+      EXPECT_EQ(s.flipped_target, 0) << s.BriefReport();
     // mouthFunnel parts the template's closed lips by 2.8 mm, under the
     // opening shapes' 5% of the mouth's width: measured, not checked.
     if (s.name == "jawOpen") EXPECT_TRUE(s.lips_checked) << s.name;
@@ -541,7 +538,7 @@ TEST(OpeningsTest, AWholeHeadTemplateRegistersOntoTwoProductionHeads) {
                          world.GenerateEvalCase(c));
     std::printf("%s:\n", world.eval_cases()[c].name.c_str());
     ExpectOpensAndCloses(WholeHeadChecks(head.target_neutral),
-                         /*no_flips=*/true);
+                         /*lids_may_flip=*/false);
   }
   EXPECT_EQ(heads, 2);
 }
@@ -550,7 +547,7 @@ TEST(OpeningsTest, AWholeHeadTemplateRegistersOntoTheIctHead) {
   const std::optional<Mesh> head =
       ReadSharedMesh("ict-facekit/generic_neutral_mesh.obj");
   if (!head) GTEST_SKIP() << "no ICT FaceKit head under ../shared/data";
-  ExpectOpensAndCloses(WholeHeadChecks(*head), /*no_flips=*/false);
+  ExpectOpensAndCloses(WholeHeadChecks(*head), /*lids_may_flip=*/true);
 }
 
 // The template's eye stretched to open 1.8 times as high: with the lids'
