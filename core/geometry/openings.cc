@@ -279,8 +279,7 @@ PolygonFaces VisibleSkin(const Positions& p, const PolygonFaces& faces,
     open_part[part[edges.edges[e].first]] = true;
     on_border[edges.edges[e].first] = on_border[edges.edges[e].second] = true;
   }
-  std::vector<int> face_of_triangle;
-  const Triangles triangles = Triangulate(faces, &face_of_triangle);
+  const Triangles triangles = Triangulate(faces);
   Triangles occluders(triangles.rows(), 3);
   int count = 0;
   for (int t = 0; t < triangles.rows(); ++t) {

@@ -509,8 +509,9 @@ void ExpectOpensAndCloses(const std::vector<ShapeCheck>& checks,
   for (const ShapeCheck& s : checks) {
     if (!lids_may_flip || s.name.rfind("eyeBlink", 0) != 0)
       EXPECT_EQ(s.flipped_target, 0) << s.BriefReport();
-    // mouthFunnel parts the template's closed lips by 2.8 mm, under the
-    // opening shapes' 5% of the mouth's width: measured, not checked.
+    // mouthFunnel parts the template's closed lips by only 3.5 mm, about
+    // the opening shapes' 5% of the mouth's width: required measured, not
+    // checked.
     if (s.name == "jawOpen") EXPECT_TRUE(s.lips_checked) << s.name;
     if (s.name == "jawOpen" || s.name == "mouthFunnel") {
       ASSERT_TRUE(s.lips_measured) << s.name;

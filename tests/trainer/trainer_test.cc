@@ -60,8 +60,11 @@ ShardSample Expression(int e, Positions template_expression,
 
 // 4 subjects (3 train, the third held out: inside the training range) of 6
 // samples on a 6 x 6 grid; the subject expression scales with the subject's
-// bump, so delta transfer is wrong by a learnable amount.
-std::string MakeDataset(const std::string& name) {
+// bump, so delta transfer is wrong by a learnable amount. `field(p, a)` is
+// the displacement of positions p at amplitude a.
+std::string MakeDataset(
+    const std::string& name,
+    const std::function<Positions(const Positions&, double)>& field = Field) {
   const Mesh tmpl = GridPatch(6, 10);
   return WriteDataset(name, tmpl, 4, 2, [&](int s, ShardData* shard) {
     const double bump = 6 + 5 * s;
@@ -70,8 +73,8 @@ std::string MakeDataset(const std::string& name) {
     for (int e = 0; e < 6; ++e) {
       const double a = -5 + 2 * e;
       shard->samples.push_back(
-          Expression(e, tmpl.positions + Field(tmpl.positions, a),
-                     s0 + Field(s0, a) * (bump / 10)));
+          Expression(e, tmpl.positions + field(tmpl.positions, a),
+                     s0 + field(s0, a) * (bump / 10)));
     }
   });
 }
@@ -507,7 +510,6 @@ TEST(TrainerTest, MirrorAugmentationTeachesTheOtherSide) {
 // (this toy: 0.20 mm uniform, 0.21 half moving, 1.07 all moving; gated 0.17,
 // 0.17, 0.09). Out-of-range fractions are refused.
 TEST(TrainerTest, SubsetsDrawnWhereTheTemplateMovesLearnFaster) {
-  const Mesh tmpl = GridPatch(6, 10);
   const std::vector<int> moving = {14, 15, 20, 21};
   auto masked = [&](const Positions& p, double a) {
     const Positions full = Field(p, a);
@@ -515,18 +517,7 @@ TEST(TrainerTest, SubsetsDrawnWhereTheTemplateMovesLearnFaster) {
     for (int v : moving) d.row(v) = full.row(v);
     return d;
   };
-  const std::string data =
-      WriteDataset("moving_subset", tmpl, 4, 2, [&](int s, ShardData* shard) {
-        const double bump = 6 + 5 * s;
-        shard->subject_neutral = GridPatch(6, bump);
-        const Positions& s0 = shard->subject_neutral.positions;
-        for (int e = 0; e < 6; ++e) {
-          const double a = -5 + 2 * e;
-          shard->samples.push_back(
-              Expression(e, tmpl.positions + masked(tmpl.positions, a),
-                         s0 + masked(s0, a) * (bump / 10)));
-        }
-      });
+  const std::string data = MakeDataset("moving_subset", masked);
   auto train = [&](double fraction) {
     TrainerOptions o = Learning(
         data, fraction > 0 ? "moving_subset.nfdt" : "uniform_subset.nfdt");

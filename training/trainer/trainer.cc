@@ -351,11 +351,9 @@ std::vector<int> MovingVertexSubset(const Eigen::VectorXf& motion, int count,
       rest.push_back(keys[i].second);
   }
   const int remaining = count - static_cast<int>(out.size());
-  for (int i = 0; i < remaining; ++i) {
-    std::uniform_int_distribution<int> pick(i,
-                                            static_cast<int>(rest.size()) - 1);
-    std::swap(rest[i], rest[pick(rng)]);
-    out.push_back(rest[i]);
+  if (remaining > 0) {
+    for (int i : VertexSubset(static_cast<int>(rest.size()), remaining, rng))
+      out.push_back(rest[i]);
   }
   std::sort(out.begin(), out.end());
   return out;
